@@ -1,0 +1,39 @@
+# Composed from conf/ by Hydra (dvc exp run writes it); tests/test_config.py checks they agree.
+seed: 0
+mlflow: {experiment: ehil}
+world:
+  resolution: [320, 240]
+  video_codec: mp4v
+  physics: {fps: 25, substeps: 4, discharge_coefficient: 0.6, dribble_flow_ml_s: 2.0,
+    dribble_max_fraction: 0.6, slosh_accel_threshold: 6.0, slosh_gain: 0.008, slosh_decay_s: 0.5,
+    surge_splash_fraction: 0.6, theta_max_deg: 89.5, time_limit_s: 40.0, spill_tolerance_ml: 1.0,
+    success_fill: 0.9, goal_tolerance_fraction: 0.125}
+data:
+  episodes:
+    out_dir: data/episodes
+    seen_scenes: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+      20]
+    trials_per_seen_scene: 4
+    unseen_scenes: [21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34]
+    trials_per_unseen_scene: 2
+    operators: 3
+    pour_time_scale: 1.0
+    workers: 2
+  ingest:
+    input_dir: data/episodes
+    out_dir: data/dataset
+    fps: 25
+    resolution: [128, 96]
+    min_good_episodes: 20
+    workers: 2
+  label:
+    out_dir: data/labelled
+    n_states: 8
+    train_scenes: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18,
+      19, 20]
+    test_fraction: 0.2
+    spill_tolerance_ml: 1.0
+    success_fill: 0.9
+    flow_threshold_ml_s: 0.5
+    bounds_quantile: 0.0
+profile: default

@@ -1,0 +1,43 @@
+"""Configuration: the committed ``params.yaml`` that DVC tracks, and the Hydra
+groups in ``conf/`` it is composed from."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+from omegaconf import DictConfig, OmegaConf
+
+
+def repo_root(start: Path | None = None) -> Path:
+    """The project root: the nearest folder above ``start`` (default: cwd) holding dvc.yaml."""
+    here = Path(start or Path.cwd()).resolve()
+    for p in (here, *here.parents):
+        if (p / "dvc.yaml").is_file():
+            return p
+    return here
+
+
+def load_params(path: str | Path = "params.yaml", overrides: list[str] | None = None) -> DictConfig:
+    """The parameters a stage runs with: ``params.yaml`` plus dotted ``key=value`` overrides."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no parameters file (run from the project root, or compose one from conf/)")
+    cfg = OmegaConf.create(yaml.safe_load(path.read_text()))
+    if overrides:
+        cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(overrides)))
+    return cfg
+
+
+def compose(overrides: list[str] | None = None, config_dir: str | Path | None = None) -> DictConfig:
+    """Compose ``conf/`` with Hydra overrides (``profile=smoke``), as ``dvc exp run`` does."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    config_dir = Path(config_dir or repo_root() / "conf").resolve()
+    with initialize_config_dir(config_dir=str(config_dir), version_base=None):
+        return hydra_compose(config_name="config", overrides=list(overrides or []))
+
+
+def to_dict(cfg) -> dict:
+    return OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)

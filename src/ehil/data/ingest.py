@@ -1,0 +1,237 @@
+"""Ingest: a folder of episodes in, one consolidated dataset out.
+
+Each episode is validated, its video decoded and resized to the training
+resolution, and its kinematics aligned to the video frames by timestamp. Bad
+episodes are quarantined with a reason naming the file and what is wrong; the
+good ones are written as
+
+    <out_dir>/frames.npy        uint8 (n_frames, height, width, 3), RGB, memory-mappable
+    <out_dir>/index.parquet     one row per frame: episode, frame, t, kinematics, omega, ground truth
+    <out_dir>/episodes.json     one entry per ingested episode (metadata, annotations, offsets)
+    <out_dir>/quarantine.json   one entry per rejected episode, with its problems
+    <out_dir>/report.md         the same, for people
+
+Nothing under the input folder is modified.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ehil.data import episode_format as fmt
+
+GT_PREFIX = "gt_"
+
+
+class IngestError(RuntimeError):
+    pass
+
+
+@dataclass
+class IngestResult:
+    out_dir: Path
+    ingested: list[dict]
+    quarantined: list[dict]
+    frames: int
+
+    @property
+    def metrics(self) -> dict:
+        reasons: dict[str, int] = {}
+        for q in self.quarantined:
+            for p in q["problems"]:
+                reasons[p["file"]] = reasons.get(p["file"], 0) + 1
+        return {
+            "episodes_found": len(self.ingested) + len(self.quarantined),
+            "episodes_ingested": len(self.ingested),
+            "episodes_quarantined": len(self.quarantined),
+            "frames": self.frames,
+            "quarantine_by_file": reasons,
+        }
+
+
+def _load_episode(args):
+    """Validate, decode and align one episode (runs in a worker process)."""
+    import cv2
+
+    cv2.setNumThreads(1)
+    path, input_root, resolution, fps, known_scenes = args
+    chk = fmt.validate_episode(path, known_scenes=known_scenes, fps=fps, decode=False)
+    rel = str(Path(path).relative_to(input_root)) if Path(path).is_relative_to(input_root) else str(path)
+    if not chk.ok:
+        return False, {"episode": rel, "problems": [p.__dict__ for p in chk.problems]}
+    meta = chk.meta
+    w, h = resolution
+    cap = cv2.VideoCapture(str(Path(path) / fmt.VIDEO))
+    frames = []
+    try:
+        while True:
+            ok, img = cap.read()
+            if not ok:
+                break
+            img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+            frames.append(cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
+    finally:
+        cap.release()
+    problems = []
+    if not frames:
+        problems.append(fmt.Problem(fmt.VIDEO, "-", "no decodable frames"))
+    elif chk.video_frames and len(frames) < chk.video_frames:
+        problems.append(fmt.Problem(fmt.VIDEO, "frames", f"truncated: {len(frames)} decodable frames of {chk.video_frames} in the header"))
+    if not problems:
+        chk.video_frames = len(frames)
+        fmt._check_lengths(chk)  # with the decoded count: catches kinematics longer or shorter than the video
+        problems = chk.problems
+    table = None
+    truth = None
+    if not problems:
+        n = len(frames)
+        t0 = float(meta["video_start_time"])
+        t = t0 + np.arange(n) / float(meta["fps"])
+        kin = chk.kinematics
+        ts = kin["timestamp"].to_numpy()
+        table = pd.DataFrame({"frame": np.arange(n), "t": t - t0})
+        for col in fmt.KINEMATICS_COLUMNS[1:]:
+            table[col] = np.interp(t, ts, kin[col].to_numpy())
+        table["omega"] = fmt.tilt_rate(table, meta["tilt_axis"])
+        gt_path = Path(path) / fmt.GROUND_TRUTH
+        if gt_path.is_file():
+            try:
+                gt = pd.read_csv(gt_path)
+            except Exception as e:
+                gt = None
+                problems.append(fmt.Problem(fmt.GROUND_TRUTH, "-", f"unreadable CSV ({e})"))
+            if gt is not None:
+                if len(gt) != n:
+                    problems.append(fmt.Problem(fmt.GROUND_TRUTH, "-", f"{len(gt)} rows for {n} video frames"))
+                else:
+                    for col in gt.columns:
+                        if col != "frame":
+                            table[GT_PREFIX + col] = gt[col].to_numpy()
+        gt_meta = Path(path) / fmt.GROUND_TRUTH_META
+        if gt_meta.is_file():
+            try:
+                truth = json.loads(gt_meta.read_text())
+            except json.JSONDecodeError as e:
+                problems.append(fmt.Problem(fmt.GROUND_TRUTH_META, "-", f"not valid JSON ({e})"))
+    if problems:
+        return False, {"episode": rel, "problems": [p.__dict__ for p in problems]}
+    record = {
+        "episode_id": meta["episode_id"],
+        "path": rel,
+        "scene": int(meta["scene"]),
+        "source": meta["source"],
+        "operator": meta["operator"],
+        "capacity_ml": float(meta["target_container"]["capacity_ml"]),
+        "n_frames": len(frames),
+        "meta": meta,
+        "annotations": chk.annotations,
+        "ground_truth": truth,
+    }
+    return True, (record, np.stack(frames), table)
+
+
+def ingest(input_dir, out_dir, resolution=(128, 96), fps: float = 25.0, min_good_episodes: int = 1,
+           workers: int = 2, known_scenes=None, progress: bool = True) -> IngestResult:
+    from multiprocessing import get_context
+
+    from tqdm import tqdm
+
+    input_dir, out_dir = Path(input_dir), Path(out_dir)
+    if not input_dir.is_dir():
+        raise IngestError(f"{input_dir}: input folder does not exist")
+    paths = fmt.find_episodes(input_dir)
+    if not paths:
+        raise IngestError(f"{input_dir}: no episode folders (folders with {fmt.META} or {fmt.VIDEO}) found")
+    if known_scenes is None:
+        from ehil.sim.scenes import load_scenes
+
+        known_scenes = sorted(load_scenes())
+    if out_dir.exists():
+        shutil.rmtree(out_dir)
+    out_dir.mkdir(parents=True)
+    resolution = tuple(int(v) for v in resolution)
+    jobs = [(p, input_dir, resolution, fps, list(known_scenes)) for p in paths]
+    ingested, quarantined, tables = [], [], []
+    seen_ids: set[str] = set()
+    raw_path = out_dir / "frames.raw"
+    offset = 0
+    bar = tqdm(total=len(jobs), desc="ingesting episodes", unit="episode", disable=not progress)
+    with open(raw_path, "wb") as raw:
+        def consume(result):
+            nonlocal offset
+            ok, payload = result
+            if ok:
+                record, frames, table = payload
+                if record["episode_id"] in seen_ids:
+                    quarantined.append({"episode": record["path"], "problems": [fmt.Problem(
+                        fmt.META, "episode_id", f"duplicate episode_id {record['episode_id']!r}").__dict__]})
+                    return
+                seen_ids.add(record["episode_id"])
+                record["first_sample"] = offset
+                table.insert(0, "episode_id", record["episode_id"])
+                table.insert(1, "scene", record["scene"])
+                table.insert(0, "sample", np.arange(offset, offset + len(table)))
+                raw.write(np.ascontiguousarray(frames).tobytes())
+                offset += len(frames)
+                ingested.append(record)
+                tables.append(table)
+            else:
+                quarantined.append(payload)
+            bar.update()
+
+        if workers <= 1:
+            for job in jobs:
+                consume(_load_episode(job))
+        else:
+            with get_context("spawn").Pool(workers) as pool:
+                for result in pool.imap(_load_episode, jobs):
+                    consume(result)
+    bar.close()
+    _write_frames(out_dir / "frames.npy", raw_path, (offset, resolution[1], resolution[0], 3))
+    index = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
+    index.to_parquet(out_dir / "index.parquet", index=False)
+    (out_dir / "episodes.json").write_text(json.dumps(ingested, indent=1, default=float) + "\n")
+    (out_dir / "quarantine.json").write_text(json.dumps(quarantined, indent=1) + "\n")
+    result = IngestResult(out_dir, ingested, quarantined, offset)
+    (out_dir / "report.md").write_text(render_report(result, input_dir, resolution))
+    if len(ingested) < min_good_episodes:
+        raise IngestError(f"only {len(ingested)} of {len(paths)} episodes under {input_dir} passed validation "
+                          f"(at least {min_good_episodes} needed); see {out_dir / 'report.md'}")
+    return result
+
+
+def _write_frames(npy_path: Path, raw_path: Path, shape) -> None:
+    """Put the .npy header in front of the raw frame bytes (the count is known only at the end)."""
+    with open(npy_path, "wb") as out:
+        np.lib.format.write_array_header_2_0(out, {"descr": "|u1", "fortran_order": False, "shape": tuple(shape)})
+        with open(raw_path, "rb") as raw:
+            shutil.copyfileobj(raw, out, 1 << 24)
+    raw_path.unlink()
+
+
+def render_report(result: IngestResult, input_dir: Path, resolution) -> str:
+    lines = [f"# Ingest report", "", f"- input: `{input_dir}`", f"- resolution: {resolution[0]}x{resolution[1]}",
+             f"- episodes ingested: {len(result.ingested)}", f"- episodes quarantined: {len(result.quarantined)}",
+             f"- frames: {result.frames}", ""]
+    if result.quarantined:
+        lines += ["## Quarantined", "", "| episode | file | field | problem |", "|---|---|---|---|"]
+        for q in result.quarantined:
+            for p in q["problems"]:
+                lines.append(f"| {q['episode']} | {p['file']} | {p['field']} | {p['message']} |")
+        lines.append("")
+    lines += ["## Ingested", "", "| episode | scene | source | operator | frames | annotations |", "|---|---|---|---|---|---|"]
+    for r in result.ingested:
+        lines.append(f"| {r['episode_id']} | {r['scene']} | {r['source']} | {r['operator']} | {r['n_frames']} | "
+                     f"{'yes' if r['annotations'] else 'no'} |")
+    return "\n".join(lines) + "\n"
+
+
+def load_frames(dataset_dir) -> np.ndarray:
+    """The dataset's frames, memory-mapped read-only."""
+    return np.load(Path(dataset_dir) / "frames.npy", mmap_mode="r")
