@@ -28,6 +28,7 @@ DRINK_COLORS = {
 # The camera sees this window of the camera plane (metres): 4:3 like the paper's 640x480.
 VIEW_X = (-0.16, 0.10)
 VIEW_Y = (-0.015, 0.18)
+NOISE_PAD = 16
 SHIFT = 3  # sub-pixel bits for OpenCV's polygon drawing
 ONE = 1 << SHIFT
 
@@ -62,7 +63,12 @@ class Renderer:
         self.drink_color = DRINK_COLORS[scene.drink_color]
         self.cup_color = (215, 205, 195)
         self.static = self._draw_static()
-        self._noise = np.empty((self.h, self.w, 3), np.int16)
+        # Sensor noise: a seeded bank of noise images, cut at a random offset per frame (cheaper than
+        # drawing 3 values per pixel per frame, and just as unpredictable to a model).
+        self.noise_rng = np.random.default_rng(rng.integers(1 << 63))
+        bank = self.noise_rng.normal(0.0, self.noise_sigma, (4, self.h + NOISE_PAD, self.w + NOISE_PAD, 3))
+        self.noise_bank = np.round(bank).astype(np.int16)
+        self.gain_bgr = tuple(float(g) for g in self.gain * self.tint) + (0.0,)
         self.hand_start = rng.uniform(2.5, 5.0)
         self.occluder_start = rng.uniform(2.5, 5.0)
 
@@ -251,12 +257,10 @@ class Renderer:
                 self._blend_poly(img, big, (205, 210, 215), 0.8)
 
     def _camera(self, img) -> np.ndarray:
-        gain = self.gain * self.tint
-        out = img.astype(np.float32)
-        out *= gain.astype(np.float32)
-        cv2.randn(self._noise, 0, self.noise_sigma)
-        out += self._noise
-        return np.clip(out, 0, 255).astype(np.uint8)
+        lit = cv2.multiply(img, self.gain_bgr)  # lighting level and colour, saturating
+        k, dy, dx = self.noise_rng.integers(0, (4, NOISE_PAD, NOISE_PAD))
+        noise = self.noise_bank[k, dy:dy + self.h, dx:dx + self.w]
+        return cv2.add(lit, noise, dtype=cv2.CV_8U)
 
 
 def clip_below(poly: np.ndarray, level: float) -> np.ndarray:

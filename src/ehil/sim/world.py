@@ -182,7 +182,7 @@ class PouringWorld:
         lx, ly = rotate(theta_typ, self.cup.radius, self.cup.height - grip)
         rim_r = self.target.rim_radius
         lip_x = -rim_r * self.rng.uniform(0.45, 0.75)
-        lip_y = base + self.target.height + self.rng.uniform(0.035, 0.05)
+        lip_y = base + self.target.height + self.rng.uniform(0.045, 0.06)
         return Layout(base=base, pivot=(lip_x - lx, lip_y - ly), grip_height=grip)
 
     # --- geometry in the world ---------------------------------------------------------
@@ -229,14 +229,14 @@ class PouringWorld:
         flying = volume - dribble - splash
         if flying <= 0.0:
             return
-        # Exit over the lip along the cup's across direction, plus the lip's own motion.
+        # The free surface is level, so the drink leaves the lip horizontally at v0, plus the lip's own motion.
         v0 = (2.0 / 3.0) * math.sqrt(2.0 * G * max(self.head, 0.0))
         lx, ly = self.lip_position()
         c, s = math.cos(self.theta), math.sin(self.theta)
         r = self.cup.height - self.layout.grip_height
         vlx = self.omega * (-self.cup.radius * s + r * c)
         vly = self.omega * (-self.cup.radius * c - r * s)
-        vx, vy = v0 * c + vlx, -v0 * s + vly
+        vx, vy = v0 + vlx, vly
         rim_y = self.rim_height
         rim_r = self.target.rim_radius
         if ly > rim_y:
