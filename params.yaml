@@ -1,4 +1,4 @@
-# Composed from conf/ by Hydra (dvc exp run writes it); tests/test_config.py checks they agree.
+# Composed from conf/ by Hydra (python -m ehil.config, or dvc exp run); tests/test_config.py checks they agree.
 seed: 0
 mlflow: {experiment: ehil}
 world:

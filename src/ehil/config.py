@@ -41,3 +41,23 @@ def compose(overrides: list[str] | None = None, config_dir: str | Path | None = 
 
 def to_dict(cfg) -> dict:
     return OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+
+
+def main(argv=None) -> int:
+    """Recompose params.yaml from conf/ (what ``dvc exp run`` does before it runs):
+    ``python -m ehil.config [overrides...]``, e.g. ``python -m ehil.config profile=smoke``."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=main.__doc__.splitlines()[0])
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. profile=smoke data.label.n_states=10")
+    ap.add_argument("--out", default="params.yaml")
+    args = ap.parse_args(argv)
+    cfg = to_dict(compose(args.overrides))
+    header = "# Composed from conf/ by Hydra (python -m ehil.config, or dvc exp run); tests/test_config.py checks they agree.\n"
+    Path(args.out).write_text(header + yaml.safe_dump(cfg, sort_keys=False, default_flow_style=None))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -69,17 +69,18 @@ class Teleoperator:
         self.omega_cmd = 0.0
         self.motor = 0.0
         self.fill_estimate = None
-        self.approach_time = rng.uniform(0.8, 1.4)
         theta_c = world.cup.critical_angle(world.source)
-        self.approach_to = max(theta_c - rng.uniform(1.5, 3.5) * DEG, 2.0 * DEG)
+        self.approach_to = max(theta_c - rng.uniform(0.5, 2.0) * DEG, 2.0 * DEG)
+        # A minimum-jerk move peaks at 5.77 theta / T^2 of acceleration: take long enough for the hand.
+        self.approach_time = max(rng.uniform(0.8, 1.4), 1.1 * math.sqrt(5.77 * self.approach_to / operator.max_accel))
         # Creep towards the first drop slowly enough that the stream starts gently.
-        self.creep = rng.uniform(0.8, 1.2) * self.q_target / max(world.cup.dvol_dtheta(theta_c), 1e-7)
+        self.creep = rng.uniform(1.5, 2.5) * self.q_target / max(world.cup.dvol_dtheta(theta_c), 1e-7)
         self.retreat = rng.uniform(8.0, 14.0) * DEG
         self.retreat_time = rng.uniform(0.15, 0.3)
         self.ease = rng.uniform(1.5, 3.0) * DEG
         self.leave = rng.uniform(30.0, 50.0) * DEG
         self.rest_time = rng.uniform(0.5, 1.0)
-        self.anticipation = operator.anticipation * rng.uniform(0.75, 1.25)  # attention varies trial to trial
+        self.anticipation = operator.anticipation * rng.uniform(0.65, 1.35)  # attention varies trial to trial
 
     def _perceive(self):
         """What the person sees now: the scene as it was ``delay`` ago, with noisy fill."""
@@ -104,7 +105,7 @@ class Teleoperator:
                 s = self.mode_t / self.approach_time
                 want = self.approach_to * (30 * s**2 - 60 * s**3 + 30 * s**4) / self.approach_time
             else:
-                want = self.creep
+                want = max(self.creep, 2.0 * (self.approach_to - w.theta))  # close any gap, then creep
             if q_seen > 0.5 and self.mode_t > 0.3:
                 self._switch("pour")
         elif self.mode == "pour":
