@@ -59,3 +59,105 @@ stages:
           template: bar_horizontal
           x: frames
           y: state
+
+  train_phase:
+    cmd: python pipelines/train_phase.py
+    deps: &train_deps
+      - pipelines/train_phase.py
+      - src/ehil/models
+      - src/ehil/training
+      - ${data.ingest.out_dir}
+      - ${data.label.out_dir}
+    params: &train_params
+      - seed
+      - model
+      - train
+      - trainer
+    outs:
+      - ${train.out_dir}/phase
+    metrics:
+      - metrics/train_phase.json:
+          cache: false
+
+  train_state:
+    cmd: python pipelines/train_state.py
+    deps:
+      - pipelines/train_state.py
+      - src/ehil/models
+      - src/ehil/training
+      - ${data.ingest.out_dir}
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+    params: *train_params
+    outs:
+      - ${train.out_dir}/state
+    metrics:
+      - metrics/train_state.json:
+          cache: false
+
+  train_action:
+    cmd: python pipelines/train_action.py
+    deps:
+      - pipelines/train_action.py
+      - src/ehil/models
+      - src/ehil/training
+      - ${data.ingest.out_dir}
+      - ${data.label.out_dir}
+      - ${train.out_dir}/state
+    params: *train_params
+    outs:
+      - ${train.out_dir}/action
+    metrics:
+      - metrics/train_action.json:
+          cache: false
+
+  train_bc:
+    cmd: python pipelines/train_bc.py
+    deps:
+      - pipelines/train_bc.py
+      - src/ehil/models
+      - src/ehil/training
+      - ${data.ingest.out_dir}
+      - ${data.label.out_dir}
+    params: *train_params
+    outs:
+      - ${train.out_dir}/bc
+    metrics:
+      - metrics/train_bc.json:
+          cache: false
+
+  evaluate_offline:
+    cmd: python pipelines/evaluate_offline.py
+    deps:
+      - pipelines/evaluate_offline.py
+      - src/ehil/evaluation
+      - ${data.ingest.out_dir}
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+      - ${train.out_dir}/action
+      - ${train.out_dir}/bc
+    outs:
+      - plots/offline_predictions.parquet
+      - plots/confusion_phase.png:
+          cache: false
+      - plots/confusion_state.png:
+          cache: false
+    metrics:
+      - metrics/offline.json:
+          cache: false
+    plots:
+      - plots/confusion_phase.csv:
+          cache: false
+          template: confusion
+          x: predicted
+          y: actual
+      - plots/confusion_state.csv:
+          cache: false
+          template: confusion
+          x: predicted
+          y: actual
+      - plots/offline_per_scene.csv:
+          cache: false
+          x: scene
+          y: state_accuracy

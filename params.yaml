@@ -36,4 +36,31 @@ data:
     success_fill: 0.9
     flow_threshold_ml_s: 0.5
     bounds_quantile: 0.0
+model:
+  trunk:
+    widths: [16, 32, 64, 128]
+    blocks: [1, 1, 1, 1]
+    stem_channels: 16
+    stem_kernel: 5
+  phase_head: [128]
+  state_head: [128, 64]
+  shared_layers: 1
+  action_head: [64, 32]
+  dropout: 0.0
+train:
+  out_dir: models
+  checkpoints_dir: checkpoints
+  batch_size: 64
+  lr: 0.001
+  lr_schedule: cosine
+  weight_decay: 0.0
+  num_workers: 0
+  frame_stride: 2
+  augment: {brightness: 0.1, contrast: 0.1, shift_px: 2}
+  epochs: {phase: 4, state: 10, action: 30, bc: 6}
+  action_phases: [1, 2]
+trainer: {_target_: lightning.Trainer, accelerator: cpu, devices: 1, num_nodes: 1,
+  strategy: auto, precision: 32-true, deterministic: false, log_every_n_steps: 20,
+  num_sanity_val_steps: 0, enable_progress_bar: true, enable_model_summary: false}
+method: {name: ehil}
 profile: default

@@ -6,8 +6,24 @@ defaults:
   - _self_
   - world: default
   - data: default
+  - model: default
+  - train: default
+  - trainer: default
+  - method: ehil
   - profile: default
 
 seed: 0
 mlflow:
   experiment: ehil
+
+hydra:
+  job:
+    chdir: false  # stages read data/ relative to the project root
+  run:
+    dir: outputs/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  callbacks:
+    mlflow_sweep_parent:
+      _target_: ehil.tracking.SweepParentRun

@@ -1,5 +1,5 @@
 # @package _global_
-# A few short, low-resolution episodes: for tests and CI.
+# A few short, low-resolution episodes and a tiny network: for tests and CI.
 profile: smoke
 world:
   resolution: [160, 120]
@@ -15,3 +15,17 @@ data:
     min_good_episodes: 4
   label:
     train_scenes: [1, 3, 9, 18]
+model:
+  trunk:
+    widths: [8, 16, 16, 32]
+    stem_channels: 8
+  phase_head: [32]
+  state_head: [32, 16]
+  action_head: [16, 8]
+train:
+  frame_stride: 4
+  epochs:
+    phase: 1
+    state: 1
+    action: 2
+    bc: 1

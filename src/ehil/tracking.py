@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import socket
 import subprocess
 from contextlib import contextmanager
 from pathlib import Path
@@ -62,6 +63,40 @@ def _experiment_id(mlflow, name: str, root: Path) -> str:
     return mlflow.create_experiment(name, artifact_location=location)
 
 
+def _dvc_invocation():
+    """The `dvc repro` / `dvc exp run` process this stage runs under, if any (walks up the process tree)."""
+    try:
+        import psutil
+
+        proc = psutil.Process().parent()
+        while proc is not None:
+            cmd = " ".join(proc.cmdline())
+            if "dvc" in cmd and (" repro" in cmd or " exp" in cmd):
+                return proc, cmd
+            proc = proc.parent()
+    except Exception:  # no psutil, or a process we may not inspect: no grouping, nothing lost
+        return None
+    return None
+
+
+def _dvc_parent_run(mlflow, exp_id: str) -> str | None:
+    """One parent run per `dvc repro`: its stages (separate processes) find it by the dvc process's identity."""
+    found = _dvc_invocation()
+    if found is None:
+        return None
+    proc, cmd = found
+    key = f"{socket.gethostname()}:{proc.pid}:{int(proc.create_time())}"
+    client = mlflow.MlflowClient()
+    runs = client.search_runs([exp_id], filter_string=f"tags.`ehil.repro_key` = '{key}'", max_results=1)
+    if runs:
+        return runs[0].info.run_id
+    name = "dvc " + " ".join(a for a in cmd.split()[1:] if not a.startswith("/"))[:80]
+    run = client.create_run(exp_id, run_name=name.strip(), tags={"ehil.repro_key": key, "ehil.kind": "dvc-repro",
+                                                                  "git.commit": git_commit()})
+    client.set_terminated(run.info.run_id)  # a container for its stages' runs
+    return run.info.run_id
+
+
 @contextmanager
 def stage_run(stage: str, cfg, data_hash: str | None = None):
     """One MLflow run for one stage: resolved config as params and artefact, tags naming the
@@ -76,7 +111,7 @@ def stage_run(stage: str, cfg, data_hash: str | None = None):
             "profile": str(params.get("profile", ""))}
     if data_hash:
         tags["data.hash"] = data_hash
-    parent = os.environ.get("EHIL_PARENT_RUN_ID")
+    parent = os.environ.get("EHIL_PARENT_RUN_ID") or _dvc_parent_run(mlflow, exp_id)
     if parent:
         tags["mlflow.parentRunId"] = parent
     with mlflow.start_run(experiment_id=exp_id, run_name=stage, tags=tags) as run:
@@ -86,3 +121,40 @@ def stage_run(stage: str, cfg, data_hash: str | None = None):
             mlflow.log_params(dict(items[i:i + 100]))
         mlflow.log_dict(params, "config.yaml")
         yield run
+
+
+def child_run(name: str, cfg, tags: dict | None = None):
+    """A run nested under the active one (a hierarchy inside an experiment job)."""
+    import mlflow
+
+    return mlflow.start_run(run_name=name, nested=True, tags={"ehil.stage": name, **(tags or {})})
+
+
+try:
+    from hydra.experimental.callback import Callback as _HydraCallback
+except ImportError:  # pragma: no cover - hydra is a dependency
+    _HydraCallback = object
+
+
+class SweepParentRun(_HydraCallback):
+    """Hydra callback: a multirun (``-m``) gets one MLflow parent run; every job's run nests under it
+    (through ``EHIL_PARENT_RUN_ID``, which launchers pass on to their worker processes)."""
+
+    def on_multirun_start(self, config, **kwargs) -> None:
+        import mlflow
+
+        root = repo_root()
+        mlflow.set_tracking_uri(tracking_uri(root))
+        exp_id = _experiment_id(mlflow, config.mlflow.experiment, root)
+        overrides = " ".join(config.hydra.overrides.task)
+        run = mlflow.MlflowClient().create_run(exp_id, run_name=f"sweep {overrides}"[:250],
+                                                tags={"ehil.kind": "sweep", "git.commit": git_commit(root),
+                                                      "sweep.overrides": overrides})
+        os.environ["EHIL_PARENT_RUN_ID"] = run.info.run_id
+        self.run_id = run.info.run_id
+
+    def on_multirun_end(self, config, **kwargs) -> None:
+        import mlflow
+
+        mlflow.MlflowClient().set_terminated(self.run_id)
+        os.environ.pop("EHIL_PARENT_RUN_ID", None)

@@ -1,0 +1,2 @@
+# The baseline: ResNet trunk + FC layers, end to end, pixels -> pouring angle.
+name: bc

@@ -1,0 +1,19 @@
+# Optimisation (paper: Adam, lr 1e-4, batch 20; the default profile trains faster on CPUs).
+out_dir: models               # DVC outputs: models/<hierarchy>/model.pt
+checkpoints_dir: checkpoints  # Lightning checkpoints, kept; a stopped training resumes from last.ckpt
+batch_size: 64
+lr: 1.0e-3
+lr_schedule: cosine  # or constant (the paper)
+weight_decay: 0.0
+num_workers: 0
+frame_stride: 2  # train on every 2nd frame: neighbouring frames of a pour are nearly the same picture
+augment:
+  brightness: 0.1
+  contrast: 0.1
+  shift_px: 2
+epochs:
+  phase: 4
+  state: 10
+  action: 30
+  bc: 6
+action_phases: [1, 2]  # F3 acts in pouring and slowing down (Algorithm 2); approach/leave use fixed velocities

@@ -1,0 +1,23 @@
+"""Hydra entry point: one experiment (train, then offline evaluation) per composed config.
+
+    python pipelines/experiment.py -m method=ehil,bc seed=0,1,2
+"""
+
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from ehil.experiment import run_experiment
+
+
+@hydra.main(config_path="../conf", config_name="config", version_base=None)
+def main(cfg: DictConfig) -> float:
+    metrics = run_experiment(cfg, Path(HydraConfig.get().runtime.output_dir))
+    test = metrics["table3"]["test"]
+    return test.get("hierarchy2_accuracy", -test.get("bc_mse", 0.0))  # what a sweeper would optimise
+
+
+if __name__ == "__main__":
+    main()

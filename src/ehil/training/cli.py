@@ -1,0 +1,61 @@
+"""What each training stage's entry point runs: one MLflow run holding the resolved config,
+per-epoch metrics, the trained network, its training curves and the checkpoint."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from ehil.config import load_params
+from ehil.tracking import digest_files, stage_run
+from ehil.training.stages import STAGES, paths
+
+
+def plot_curves(run_id: str, out: Path) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import mlflow
+
+    client = mlflow.MlflowClient()
+    keys = [k for k in client.get_run(run_id).data.metrics if k.startswith(("train_", "val_")) and k != "epoch"]
+    if not keys:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3))
+    for k in sorted(keys):
+        hist = client.get_metric_history(run_id, k)
+        ax = axes[0] if k.endswith("loss") else axes[1]
+        ax.plot(range(1, len(hist) + 1), [m.value for m in hist], marker="o", label=k)
+    for ax, title in zip(axes, ("loss", "accuracy / mse")):
+        ax.set_xlabel("epoch")
+        ax.set_title(title)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    return out
+
+
+def run_stage(name: str, argv=None) -> dict:
+    import mlflow
+
+    cfg = load_params(overrides=list(sys.argv[1:] if argv is None else argv))
+    p = paths(cfg)
+    data_hash = digest_files([p["labels"] / "labels.parquet", p["dataset"] / "index.parquet"])
+    with stage_run(name, cfg, data_hash) as run:
+        net, trainer, model_file = STAGES[name](cfg, data_hash, run.info.run_id)
+        metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+        metrics["epochs"] = int(trainer.current_epoch)
+        mlflow.log_artifact(str(model_file), "model")
+        ckpt = trainer.checkpoint_callback
+        if ckpt is not None and ckpt.last_model_path:
+            mlflow.log_artifact(ckpt.last_model_path, "checkpoint")
+        curves = plot_curves(run.info.run_id, model_file.parent / "training_curves.png")
+        if curves:
+            mlflow.log_artifact(str(curves))
+    Path("metrics").mkdir(exist_ok=True)
+    Path(f"metrics/{name}.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    print(json.dumps(metrics, indent=2))
+    return metrics

@@ -1,0 +1,101 @@
+"""The LightningDataModule over the ingested, labelled dataset (``frames.npy`` + ``labels.parquet``).
+
+Splits are by episode (the label stage's ``split`` column). Training frames are
+subsampled by ``frame_stride`` (neighbouring frames of a pour are nearly the same
+picture); evaluation uses every frame.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import pandas as pd
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from ehil.data.ingest import load_frames
+
+TARGETS = ("phase", "state", "omega", "tilt")
+MEAN, STD = 0.5, 0.25  # frames are scaled to [0, 1], then to roughly zero mean and unit spread
+
+
+def to_tensor(frames_uint8: np.ndarray) -> torch.Tensor:
+    """(n, H, W, 3) uint8 RGB -> (n, 3, H, W) float, normalised as the networks expect."""
+    x = torch.from_numpy(np.ascontiguousarray(frames_uint8)).permute(0, 3, 1, 2).float()
+    return (x / 255.0 - MEAN) / STD
+
+
+class FrameDataset(Dataset):
+    """Frames held in memory as uint8 (the train split of the default profile is ~0.8 GB), with targets."""
+
+    def __init__(self, frames: np.ndarray, targets: np.ndarray, augment: dict | None = None):
+        self.frames = torch.from_numpy(np.ascontiguousarray(frames))
+        self.targets = torch.from_numpy(np.asarray(targets))
+        self.augment = augment or {}
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def __getitem__(self, i):
+        x = self.frames[i].permute(2, 0, 1).float() / 255.0
+        a = self.augment
+        if a:  # torch's global generator: seeded by Lightning's seed_everything
+            b = 1.0 + (float(torch.rand(())) * 2 - 1) * a.get("brightness", 0.0)
+            c = 1.0 + (float(torch.rand(())) * 2 - 1) * a.get("contrast", 0.0)
+            m = x.mean()
+            x = ((x - m) * c + m) * b
+            s = int(a.get("shift_px", 0))
+            if s:
+                dy, dx = torch.randint(-s, s + 1, (2,)).tolist()
+                x = torch.roll(x, (dy, dx), dims=(1, 2))
+        return (x - MEAN) / STD, self.targets[i]
+
+
+class PouringDataModule(L.LightningDataModule):
+    def __init__(self, dataset_dir, labels_dir, target: str, batch_size: int = 64, num_workers: int = 0,
+                 frame_stride: int = 1, augment: dict | None = None, phases=None, seed: int = 0,
+                 val_split: str = "test"):
+        super().__init__()
+        if target not in TARGETS:
+            raise ValueError(f"target {target!r} is not one of {TARGETS}")
+        self.dataset_dir, self.labels_dir = Path(dataset_dir), Path(labels_dir)
+        self.target = target
+        self.batch_size, self.num_workers = int(batch_size), int(num_workers)
+        self.frame_stride = max(1, int(frame_stride))
+        self.augment = dict(augment or {})
+        self.phases = list(phases) if phases is not None else None
+        self.seed = int(seed)
+        self.val_split = val_split
+
+    def rows(self, split: str, stride: int = 1) -> pd.DataFrame:
+        labels = pd.read_parquet(self.labels_dir / "labels.parquet")
+        rows = labels[labels.split == split]
+        if self.phases is not None:
+            rows = rows[rows.phase.isin(self.phases)]
+        if stride > 1:
+            rows = rows[rows.frame % stride == 0]
+        if rows.empty:
+            raise ValueError(f"{self.labels_dir / 'labels.parquet'}: no frames in split {split!r} for target {self.target}")
+        return rows
+
+    def _dataset(self, split: str, stride: int, augment: dict | None) -> FrameDataset:
+        rows = self.rows(split, stride)
+        frames = load_frames(self.dataset_dir)[np.sort(rows["sample"].to_numpy())]
+        rows = rows.sort_values("sample")
+        dtype = np.int64 if self.target in ("phase", "state") else np.float32
+        return FrameDataset(frames, rows[self.target].to_numpy(dtype=dtype), augment)
+
+    def setup(self, stage: str | None = None) -> None:
+        if not hasattr(self, "train_set"):
+            self.train_set = self._dataset("train", self.frame_stride, self.augment)
+            self.val_set = self._dataset(self.val_split, self.frame_stride, None)
+
+    def train_dataloader(self):
+        g = torch.Generator().manual_seed(self.seed)
+        return DataLoader(self.train_set, self.batch_size, shuffle=True, num_workers=self.num_workers,
+                          generator=g, drop_last=len(self.train_set) > self.batch_size)
+
+    def val_dataloader(self):
+        return DataLoader(self.val_set, 256, shuffle=False, num_workers=self.num_workers)

@@ -1,0 +1,77 @@
+"""LightningModules: cross-entropy for F1 and F2, mean squared error for F3 and BC (paper Eqs. 1-2), Adam."""
+
+from __future__ import annotations
+
+import lightning as L
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+
+def adam(module: L.LightningModule):
+    """Adam (the paper's optimiser); with ``schedule='cosine'`` the rate decays to zero over max_epochs."""
+    opt = torch.optim.Adam(module.parameters(), lr=module.lr, weight_decay=module.weight_decay)
+    if getattr(module, "schedule", "constant") != "cosine":
+        return opt
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, int(module.trainer.max_epochs)))
+    return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "epoch"}}
+
+
+class ClassifierModule(L.LightningModule):
+    """F1 (phases) or F2 (states)."""
+
+    def __init__(self, net: nn.Module, lr: float = 1e-4, weight_decay: float = 0.0, schedule: str = "constant"):
+        super().__init__()
+        self.net = net
+        self.lr, self.weight_decay, self.schedule = lr, weight_decay, schedule
+
+    def forward(self, x):
+        return self.net(x)
+
+    def _step(self, batch, split: str):
+        x, y = batch
+        logits = self(x)
+        loss = F.cross_entropy(logits, y)
+        acc = (logits.argmax(1) == y).float().mean()
+        self.log(f"{split}_loss", loss, on_step=False, on_epoch=True, prog_bar=True, batch_size=len(y))
+        self.log(f"{split}_acc", acc, on_step=False, on_epoch=True, prog_bar=True, batch_size=len(y))
+        return loss
+
+    def training_step(self, batch, _):
+        return self._step(batch, "train")
+
+    def validation_step(self, batch, _):
+        self._step(batch, "val")
+
+    def configure_optimizers(self):
+        return adam(self)
+
+
+class RegressionModule(L.LightningModule):
+    """F3 (omega from f(.) features) or BC (angle from pixels). ``scale`` makes the target O(1)."""
+
+    def __init__(self, net: nn.Module, lr: float = 1e-4, scale: float = 1.0, weight_decay: float = 0.0,
+                 schedule: str = "constant"):
+        super().__init__()
+        self.net = net
+        self.lr, self.scale, self.weight_decay, self.schedule = lr, scale, weight_decay, schedule
+
+    def forward(self, x):
+        return self.net(x) * self.scale
+
+    def _step(self, batch, split: str):
+        x, y = batch
+        pred = self.net(x)
+        loss = F.mse_loss(pred, y / self.scale)
+        self.log(f"{split}_loss", loss, on_step=False, on_epoch=True, prog_bar=True, batch_size=len(y))
+        self.log(f"{split}_mse", F.mse_loss(pred * self.scale, y), on_step=False, on_epoch=True, batch_size=len(y))
+        return loss
+
+    def training_step(self, batch, _):
+        return self._step(batch, "train")
+
+    def validation_step(self, batch, _):
+        self._step(batch, "val")
+
+    def configure_optimizers(self):
+        return adam(self)

@@ -1,0 +1,145 @@
+"""The training stages (Algorithm 1): F1, then F2 initialised from F1, then F3 on
+the features of F2's f(.) computed once; and the BC baseline end to end.
+
+Each stage runs inside an MLflow run (``ehil.tracking.stage_run``); Lightning's
+MLFlowLogger writes the per-epoch metrics into that same run. Checkpoints live
+under ``train.checkpoints_dir/<stage>/<key>``, the key hashing the config and the
+data, so a stopped training resumes from ``last.ckpt`` and a changed one starts over.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from hydra.utils import instantiate
+from torch.utils.data import DataLoader, TensorDataset
+
+from ehil.config import to_dict
+from ehil.models import io
+from ehil.training.data import PouringDataModule, to_tensor
+from ehil.training.modules import ClassifierModule, RegressionModule
+
+OMEGA_SCALE = 0.1  # rad/s: F3's outputs are O(1) in these units
+THETA_SCALE = 1.0  # rad
+
+
+def paths(cfg) -> dict:
+    return {"dataset": Path(cfg.data.ingest.out_dir), "labels": Path(cfg.data.label.out_dir),
+            "models": Path(cfg.train.out_dir)}
+
+
+def model_path(cfg, kind: str) -> Path:
+    return paths(cfg)["models"] / kind / "model.pt"
+
+
+def run_key(cfg, stage: str, data_hash: str) -> str:
+    relevant = {k: to_dict(cfg[k]) for k in ("model", "train", "trainer", "data") if k in cfg}
+    relevant["train"].pop("epochs", None)  # more epochs continue a finished training instead of restarting it
+    relevant["seed"] = cfg.seed
+    blob = json.dumps({"stage": stage, "cfg": relevant, "data": data_hash}, sort_keys=True, default=str)
+    return hashlib.md5(blob.encode()).hexdigest()[:12]
+
+
+def datamodule(cfg, target: str, phases=None, augment: bool = True) -> PouringDataModule:
+    p = paths(cfg)
+    t = cfg.train
+    return PouringDataModule(p["dataset"], p["labels"], target, t.batch_size, t.num_workers, t.frame_stride,
+                             to_dict(t.augment) if augment else None, phases, int(cfg.seed))
+
+
+def fit(cfg, stage: str, module: L.LightningModule, data, epochs: int, data_hash: str, run_id: str | None,
+        fast_dev_run: bool = False) -> L.Trainer:
+    """Train with the configured Trainer; resume from this stage's last checkpoint when one exists."""
+    from lightning.pytorch.callbacks import ModelCheckpoint
+
+    L.seed_everything(int(cfg.seed), workers=True)
+    ckpt_dir = Path(cfg.train.checkpoints_dir) / stage / run_key(cfg, stage, data_hash)
+    callbacks = [ModelCheckpoint(dirpath=ckpt_dir, filename="epoch{epoch:03d}", save_last=True,
+                                 monitor="val_loss", save_top_k=1, auto_insert_metric_name=False)]
+    logger = False
+    if run_id is not None:
+        from lightning.pytorch.loggers import MLFlowLogger
+
+        from ehil.tracking import tracking_uri
+
+        logger = MLFlowLogger(tracking_uri=tracking_uri(), run_id=run_id, experiment_name=cfg.mlflow.experiment)
+    trainer = instantiate(cfg.trainer, max_epochs=int(epochs), callbacks=callbacks, logger=logger,
+                          default_root_dir=str(ckpt_dir), fast_dev_run=fast_dev_run)
+    last = ckpt_dir / "last.ckpt"
+    kwargs = {"datamodule": data} if isinstance(data, L.LightningDataModule) else {
+        "train_dataloaders": data[0], "val_dataloaders": data[1]}
+    trainer.fit(module, ckpt_path=str(last) if last.is_file() and not fast_dev_run else None, **kwargs)
+    return trainer
+
+
+def train_phase(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    n = int(cfg.data.label.n_states)
+    net = io.build("phase", to_dict(cfg.model), n)
+    module = ClassifierModule(net, float(cfg.train.lr), float(cfg.train.weight_decay), str(cfg.train.lr_schedule))
+    trainer = fit(cfg, "train_phase", module, datamodule(cfg, "phase"), cfg.train.epochs.phase, data_hash, run_id, fast_dev_run)
+    path = io.save(model_path(cfg, "phase"), net, "phase", to_dict(cfg.model), n)
+    return net, trainer, path
+
+
+def train_state(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    n = int(cfg.data.label.n_states)
+    phase, _ = io.load(model_path(cfg, "phase"))
+    net = io.build("state", to_dict(cfg.model), n)
+    copied = net.init_from_phase(phase)  # F2 starts from F1's feature extractor
+    module = ClassifierModule(net, float(cfg.train.lr), float(cfg.train.weight_decay), str(cfg.train.lr_schedule))
+    trainer = fit(cfg, "train_state", module, datamodule(cfg, "state"), cfg.train.epochs.state, data_hash, run_id, fast_dev_run)
+    path = io.save(model_path(cfg, "state"), net, "state", to_dict(cfg.model), n, initialised_from_phase=len(copied))
+    return net, trainer, path
+
+
+@torch.no_grad()
+def embed_frames(state_net, frames: np.ndarray, batch: int = 512) -> torch.Tensor:
+    """f(.) of F2 over frames (uint8, NHWC), in eval mode: the features F3 trains on, computed once."""
+    state_net.eval()
+    out = [state_net.embed(to_tensor(frames[i:i + batch])) for i in range(0, len(frames), batch)]
+    return torch.cat(out) if out else torch.empty(0, state_net.embed_features)
+
+
+def action_features(cfg, state_net, split: str, stride: int):
+    """(features, omega) for one split: frames of the action phases, through the frozen f(.)."""
+    from ehil.data.ingest import load_frames
+
+    dm = datamodule(cfg, "omega", phases=list(cfg.train.action_phases), augment=False)
+    rows = dm.rows(split, stride).sort_values("sample")
+    frames = load_frames(paths(cfg)["dataset"])[rows["sample"].to_numpy()]
+    return embed_frames(state_net, frames), torch.from_numpy(rows.omega.to_numpy(np.float32))
+
+
+def train_action(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    n = int(cfg.data.label.n_states)
+    state_net, _ = io.load(model_path(cfg, "state"))
+    for p in state_net.parameters():
+        p.requires_grad_(False)  # f(.) is inherited from F2 and frozen
+    xtr, ytr = action_features(cfg, state_net, "train", 1)
+    xva, yva = action_features(cfg, state_net, "test", 1)
+    g = torch.Generator().manual_seed(int(cfg.seed))
+    loaders = (DataLoader(TensorDataset(xtr, ytr), int(cfg.train.batch_size), shuffle=True, generator=g),
+               DataLoader(TensorDataset(xva, yva), 1024))
+    net = io.build("action", to_dict(cfg.model), n, in_features=state_net.embed_features)
+    module = RegressionModule(net, float(cfg.train.lr), OMEGA_SCALE, float(cfg.train.weight_decay), str(cfg.train.lr_schedule))
+    trainer = fit(cfg, "train_action", module, loaders, cfg.train.epochs.action, data_hash, run_id, fast_dev_run)
+    path = io.save(model_path(cfg, "action"), net, "action", to_dict(cfg.model), n, output_scale=OMEGA_SCALE,
+                   action_phases=list(cfg.train.action_phases))
+    return net, trainer, path
+
+
+def train_bc(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    n = int(cfg.data.label.n_states)
+    net = io.build("bc", to_dict(cfg.model), n)
+    module = RegressionModule(net, float(cfg.train.lr), THETA_SCALE, float(cfg.train.weight_decay), str(cfg.train.lr_schedule))
+    trainer = fit(cfg, "train_bc", module, datamodule(cfg, "tilt"), cfg.train.epochs.bc, data_hash, run_id, fast_dev_run)
+    path = io.save(model_path(cfg, "bc"), net, "bc", to_dict(cfg.model), n, output_scale=THETA_SCALE)
+    return net, trainer, path
+
+
+STAGES = {"train_phase": train_phase, "train_state": train_state, "train_action": train_action, "train_bc": train_bc}
