@@ -13,6 +13,8 @@ from ehil.config import compose
 
 from conftest import ROOT
 
+STAGES = ("episodes", "ingest", "label", "train_phase", "train_state", "train_action", "train_bc", "evaluate_offline")
+
 
 @pytest.fixture(scope="module")
 def repro(tmp_path_factory):
@@ -42,7 +44,10 @@ def test_repro_produces_the_labelled_dataset(repro):
     status = run(*dvc, "status")
     assert "up to date" in status.stdout, status.stdout
     dag = run(*dvc, "dag").stdout
-    assert all(stage in dag for stage in ("episodes", "ingest", "label"))
+    assert all(stage in dag for stage in STAGES)
+    offline = yaml.safe_load((proj / "metrics/offline.json").read_text())
+    assert {"hierarchy1_accuracy", "hierarchy2_accuracy", "hierarchy3_mse", "bc_mse"} <= set(offline["table3"]["test"])
+    assert (proj / "plots/confusion_state.png").is_file() and (proj / "models/action/model.pt").is_file()
 
 
 def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repro):
@@ -51,8 +56,16 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     proj, env, _, _ = repro
     client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
     exp = client.get_experiment_by_name("ehil")
-    runs = {r.data.tags["dvc.stage"]: r for r in client.search_runs([exp.experiment_id])}
-    assert set(runs) == {"episodes", "ingest", "label"}
+    all_runs = client.search_runs([exp.experiment_id])
+    runs = {r.data.tags["dvc.stage"]: r for r in all_runs if "dvc.stage" in r.data.tags}
+    assert set(runs) == set(STAGES)
+    # One `dvc repro`, one parent run holding every stage's run.
+    parents = {r.data.tags.get("mlflow.parentRunId") for r in runs.values()}
+    assert len(parents) == 1 and client.get_run(parents.pop()).data.tags["ehil.kind"] == "dvc-repro"
+    train = runs["train_state"]
+    assert {"train_loss", "val_loss", "train_acc", "val_acc"} <= set(train.data.metrics)
+    assert len(client.get_metric_history(train.info.run_id, "val_loss")) == 1  # one per epoch (smoke: 1 epoch)
+    assert {"model", "checkpoint", "training_curves.png", "config.yaml"} <= {a.path for a in client.list_artifacts(train.info.run_id)}
     label = runs["label"]
     assert label.data.params["data.label.n_states"] == "8" and label.data.params["profile"] == "smoke"
     assert label.data.metrics["episodes"] == 14 and "phase_2_frames" in label.data.metrics
@@ -60,3 +73,22 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     artifacts = {a.path for a in client.list_artifacts(label.info.run_id)}
     assert {"config.yaml", "episodes.csv", "deploy_stats.json", "label_timelines.png", "report.md"} <= artifacts
     assert runs["episodes"].data.metrics["teleop_success_rate_seen"] >= 0.5
+
+
+def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
+    from mlflow.tracking import MlflowClient
+
+    proj, env, run, _ = repro
+    res = run(sys.executable, "pipelines/experiment.py", "-m", "method=ehil,bc", "profile=smoke",
+              "trainer.enable_progress_bar=false")
+    assert res.returncode == 0, res.stderr[-3000:]
+    client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
+    exp = client.get_experiment_by_name("ehil")
+    sweeps = client.search_runs([exp.experiment_id], "tags.`ehil.kind` = 'sweep'")
+    assert len(sweeps) == 1
+    jobs = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{sweeps[0].info.run_id}'")
+    assert sorted(r.data.tags["method"] for r in jobs) == ["bc", "ehil"]
+    ehil = next(r for r in jobs if r.data.tags["method"] == "ehil")
+    assert "test_hierarchy2_accuracy" in ehil.data.metrics
+    hierarchies = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{ehil.info.run_id}'")
+    assert sorted(r.info.run_name for r in hierarchies) == ["train_action", "train_phase", "train_state"]

@@ -37,7 +37,7 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
     with stage_run(f"experiment {method} seed={cfg.seed}", cfg, data_hash) as run:
         mlflow.set_tags({"method": method, "seed": str(cfg.seed), "ehil.kind": "experiment"})
         for name in HIERARCHIES[method]:
-            with child_run(name, cfg) as child:
+            with child_run(name) as child:
                 net, trainer, path = stages.STAGES[name](cfg, data_hash, child.info.run_id)
                 mlflow.log_artifact(str(path), "model")
         metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], out_dir / "plots", methods=(method,))

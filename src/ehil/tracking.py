@@ -123,11 +123,13 @@ def stage_run(stage: str, cfg, data_hash: str | None = None):
         yield run
 
 
-def child_run(name: str, cfg, tags: dict | None = None):
+def child_run(name: str, tags: dict | None = None):
     """A run nested under the active one (a hierarchy inside an experiment job)."""
     import mlflow
 
-    return mlflow.start_run(run_name=name, nested=True, tags={"ehil.stage": name, **(tags or {})})
+    parent = mlflow.active_run()
+    return mlflow.start_run(run_name=name, nested=True, experiment_id=parent.info.experiment_id,
+                            tags={"ehil.stage": name, **(tags or {})})
 
 
 try:

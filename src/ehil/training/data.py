@@ -32,7 +32,7 @@ class FrameDataset(Dataset):
 
     def __init__(self, frames: np.ndarray, targets: np.ndarray, augment: dict | None = None):
         self.frames = torch.from_numpy(np.ascontiguousarray(frames))
-        self.targets = torch.from_numpy(np.asarray(targets))
+        self.targets = torch.from_numpy(np.array(targets))
         self.augment = augment or {}
 
     def __len__(self) -> int:

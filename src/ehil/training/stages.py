@@ -59,8 +59,9 @@ def fit(cfg, stage: str, module: L.LightningModule, data, epochs: int, data_hash
 
     L.seed_everything(int(cfg.seed), workers=True)
     ckpt_dir = Path(cfg.train.checkpoints_dir) / stage / run_key(cfg, stage, data_hash)
-    callbacks = [ModelCheckpoint(dirpath=ckpt_dir, filename="epoch{epoch:03d}", save_last=True,
-                                 monitor="val_loss", save_top_k=1, auto_insert_metric_name=False)]
+    callbacks = [] if fast_dev_run else [ModelCheckpoint(
+        dirpath=ckpt_dir, filename="epoch{epoch:03d}", save_last=True, monitor="val_loss", save_top_k=1,
+        auto_insert_metric_name=False)]
     logger = False
     if run_id is not None:
         from lightning.pytorch.loggers import MLFlowLogger
@@ -69,7 +70,8 @@ def fit(cfg, stage: str, module: L.LightningModule, data, epochs: int, data_hash
 
         logger = MLFlowLogger(tracking_uri=tracking_uri(), run_id=run_id, experiment_name=cfg.mlflow.experiment)
     trainer = instantiate(cfg.trainer, max_epochs=int(epochs), callbacks=callbacks, logger=logger,
-                          default_root_dir=str(ckpt_dir), fast_dev_run=fast_dev_run)
+                          default_root_dir=str(ckpt_dir), fast_dev_run=fast_dev_run,
+                          enable_checkpointing=not fast_dev_run)
     last = ckpt_dir / "last.ckpt"
     kwargs = {"datamodule": data} if isinstance(data, L.LightningDataModule) else {
         "train_dataloaders": data[0], "val_dataloaders": data[1]}

@@ -1,0 +1,89 @@
+"""Lightning training of each hierarchy on a tiny labelled dataset."""
+
+import pandas as pd
+import torch
+from omegaconf import OmegaConf
+
+from ehil.data.label import label_dataset
+from ehil.models import io
+from ehil.training import stages
+from ehil.training.data import PouringDataModule
+from ehil.training.modules import ClassifierModule
+
+import pytest
+
+
+@pytest.fixture(scope="module")
+def train_cfg(dataset, smoke_cfg, tmp_path_factory):
+    root = tmp_path_factory.mktemp("train")
+    label_dataset(dataset, root / "labelled", 8, [1, 3, 9, 18], 0.25)
+    # One pour per scene leaves no test episode by the split's rule: hold scene 18's out by hand.
+    path = root / "labelled" / "labels.parquet"
+    labels = pd.read_parquet(path)
+    labels.loc[labels.scene == 18, "split"] = "test"
+    labels.to_parquet(path)
+    return OmegaConf.merge(smoke_cfg, {
+        "data": {"ingest": {"out_dir": str(dataset)}, "label": {"out_dir": str(root / "labelled")}},
+        "train": {"out_dir": str(root / "models"), "checkpoints_dir": str(root / "checkpoints")},
+        "trainer": {"enable_progress_bar": False}})
+
+
+def test_each_hierarchy_trains_with_fast_dev_run(train_cfg):
+    for name in ("train_phase", "train_state", "train_action", "train_bc"):
+        net, trainer, path = stages.STAGES[name](train_cfg, fast_dev_run=True)
+        assert trainer.global_step == 1, name
+        loaded, doc = io.load(path)
+        assert doc["kind"] == name.removeprefix("train_")
+        for a, b in zip(loaded.state_dict().values(), net.state_dict().values()):
+            assert torch.equal(a, b)
+
+
+def test_a_small_fixed_batch_is_overfitted(train_cfg):
+    torch.manual_seed(0)
+    dm = PouringDataModule(train_cfg.data.ingest.out_dir, train_cfg.data.label.out_dir, "state", frame_stride=8)
+    dm.setup()
+    x, y = next(iter(torch.utils.data.DataLoader(dm.train_set, 16, shuffle=True)))
+    module = ClassifierModule(io.build("state", OmegaConf.to_container(train_cfg.model), 8), lr=3e-3)
+    opt = module.configure_optimizers()
+    module.train()
+    losses = []
+    for _ in range(60):
+        loss = torch.nn.functional.cross_entropy(module(x), y)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    assert losses[-1] < losses[0] / 20, (losses[0], losses[-1])
+
+
+def test_state_training_starts_from_phase_weights_and_action_training_leaves_f_untouched(train_cfg):
+    phase, _, _ = stages.train_phase(train_cfg, fast_dev_run=True)
+    cfg = OmegaConf.merge(train_cfg, {"train": {"epochs": {"state": 0}}})  # initialise, train nothing
+    state, _, path = stages.train_state(cfg)
+    assert io.load(path)[1]["initialised_from_phase"] > 0
+    for k, v in phase.trunk.state_dict().items():
+        assert torch.equal(state.trunk.state_dict()[k], v), k
+    before = {k: v.clone() for k, v in io.load(stages.model_path(train_cfg, "state"))[0].state_dict().items()}
+    action, trainer, _ = stages.train_action(train_cfg)
+    assert trainer.global_step > 0
+    # F3 trains on f(.) features computed once, without a graph back into f(.) ...
+    state_net = io.load(stages.model_path(train_cfg, "state"))[0]
+    feats, _ = stages.action_features(train_cfg, state_net, "train", 8)
+    assert not feats.requires_grad and feats.grad_fn is None
+    # ... and its optimiser holds F3's parameters only.
+    optimised = {id(p) for g in trainer.optimizers[0].param_groups for p in g["params"]}
+    assert optimised == {id(p) for p in action.parameters()}
+    after = io.load(stages.model_path(train_cfg, "state"))[0].state_dict()
+    assert all(torch.equal(before[k], after[k]) for k in before)
+    assert sum(p.numel() for p in action.parameters()) < sum(p.numel() for p in state.parameters())
+
+
+def test_a_stopped_training_resumes_from_its_last_checkpoint(train_cfg):
+    cfg = OmegaConf.merge(train_cfg, {"train": {"checkpoints_dir": train_cfg.train.checkpoints_dir + "_resume",
+                                                "epochs": {"phase": 1}}})
+    _, first, _ = stages.train_phase(cfg)
+    steps_per_epoch = first.global_step
+    cfg2 = OmegaConf.merge(cfg, {"train": {"epochs": {"phase": 2}}})
+    _, second, _ = stages.train_phase(cfg2)
+    # Restored at the end of epoch 1: only the second epoch ran.
+    assert second.global_step == 2 * steps_per_epoch and second.current_epoch == 2
