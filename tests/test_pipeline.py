@@ -92,3 +92,20 @@ def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
     assert "test_hierarchy2_accuracy" in ehil.data.metrics
     hierarchies = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{ehil.info.run_id}'")
     assert sorted(r.info.run_name for r in hierarchies) == ["train_action", "train_phase", "train_state"]
+
+
+def test_compare_notebook_reads_the_sweep_runs(repro, monkeypatch):
+    import nbformat
+    from nbclient import NotebookClient
+
+    proj, env, run, _ = repro
+    if not any((proj / "multirun").glob("*")):
+        res = run(sys.executable, "pipelines/experiment.py", "-m", "method=ehil,bc", "profile=smoke",
+                  "trainer.enable_progress_bar=false")
+        assert res.returncode == 0, res.stderr[-3000:]
+    nb = nbformat.read(ROOT / "notebooks/compare_methods.ipynb", as_version=4)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", env["MLFLOW_TRACKING_URI"])  # the kernel inherits it
+    NotebookClient(nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(proj)}}).execute()
+    text = "".join(o.get("text", "") for cell in nb.cells for o in cell.get("outputs", []))
+    assert "2 experiment runs: " in text and "ehil: 1" in text and "bc: 1" in text
+    assert any("image/png" in o.get("data", {}) for cell in nb.cells for o in cell.get("outputs", []))

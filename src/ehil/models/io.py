@@ -19,7 +19,8 @@ def build(kind: str, model_cfg: dict, n_states: int, in_features: int | None = N
     t = model_cfg["trunk"]
 
     def trunk():
-        return FeatureTrunk(tuple(t["widths"]), tuple(t["blocks"]), int(t["stem_channels"]), int(t["stem_kernel"]))
+        return FeatureTrunk(tuple(t["widths"]), tuple(t["blocks"]), int(t["stem_channels"]), int(t["stem_kernel"]),
+                            stem_pool=bool(t.get("stem_pool", True)))
 
     drop = float(model_cfg.get("dropout", 0.0))
     if kind == "phase":

@@ -43,11 +43,13 @@ class FeatureTrunk(nn.Module):
     """Convolution, max pooling, residual stages, average pooling, flatten."""
 
     def __init__(self, widths: Sequence[int] = (64, 128, 256, 512), blocks: Sequence[int] = (3, 4, 6, 3),
-                 stem_channels: int = 64, stem_kernel: int = 7, in_channels: int = 3):
+                 stem_channels: int = 64, stem_kernel: int = 7, in_channels: int = 3, stem_pool: bool = True):
         super().__init__()
+        # stem_pool=False keeps twice the resolution into the residual stages (small inputs need it).
         self.stem = nn.Sequential(
             nn.Conv2d(in_channels, stem_channels, stem_kernel, 2, stem_kernel // 2, bias=False),
-            nn.BatchNorm2d(stem_channels), nn.ReLU(inplace=True), nn.MaxPool2d(3, 2, 1))
+            nn.BatchNorm2d(stem_channels), nn.ReLU(inplace=True),
+            nn.MaxPool2d(3, 2, 1) if stem_pool else nn.Identity())
         layers, c = [], stem_channels
         for i, (w, n) in enumerate(zip(widths, blocks)):
             for j in range(n):
@@ -64,10 +66,6 @@ class FeatureTrunk(nn.Module):
 
     def forward(self, x):
         return torch.flatten(self.pool(self.stages(self.stem(x))), 1)
-
-
-def build_trunk(cfg) -> FeatureTrunk:
-    return FeatureTrunk(tuple(cfg.widths), tuple(cfg.blocks), int(cfg.stem_channels), int(cfg.stem_kernel))
 
 
 def mlp(c_in: int, hidden: Sequence[int], dropout: float = 0.0) -> tuple[nn.Sequential, int]:

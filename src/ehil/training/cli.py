@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ehil.config import load_params
 from ehil.tracking import digest_files, stage_run
-from ehil.training.stages import STAGES, paths
+from ehil.training.stages import STAGES, is_rank_zero, paths
 
 
 def plot_curves(run_id: str, out: Path) -> Path | None:
@@ -44,6 +44,9 @@ def run_stage(name: str, argv=None) -> dict:
     cfg = load_params(overrides=list(sys.argv[1:] if argv is None else argv))
     p = paths(cfg)
     data_hash = digest_files([p["labels"] / "labels.parquet", p["dataset"] / "index.parquet"])
+    if not is_rank_zero():  # DDP's extra processes train, but neither log nor save
+        STAGES[name](cfg, data_hash, None)
+        return {}
     with stage_run(name, cfg, data_hash) as run:
         net, trainer, model_file = STAGES[name](cfg, data_hash, run.info.run_id)
         metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}

@@ -33,6 +33,19 @@ def paths(cfg) -> dict:
             "models": Path(cfg.train.out_dir)}
 
 
+def is_rank_zero() -> bool:
+    import os
+
+    return all(int(os.environ.get(v, "0")) == 0 for v in ("RANK", "LOCAL_RANK", "NODE_RANK"))
+
+
+def save_model(path, net, kind, cfg, **extra):
+    """Write the trained network (rank zero only: DDP's other processes hold the same weights)."""
+    if is_rank_zero():
+        io.save(path, net, kind, to_dict(cfg.model), int(cfg.data.label.n_states), **extra)
+    return Path(path)
+
+
 def model_path(cfg, kind: str) -> Path:
     return paths(cfg)["models"] / kind / "model.pt"
 
@@ -84,7 +97,7 @@ def train_phase(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_ru
     net = io.build("phase", to_dict(cfg.model), n)
     module = ClassifierModule(net, float(cfg.train.lr), float(cfg.train.weight_decay), str(cfg.train.lr_schedule))
     trainer = fit(cfg, "train_phase", module, datamodule(cfg, "phase"), cfg.train.epochs.phase, data_hash, run_id, fast_dev_run)
-    path = io.save(model_path(cfg, "phase"), net, "phase", to_dict(cfg.model), n)
+    path = save_model(model_path(cfg, "phase"), net, "phase", cfg)
     return net, trainer, path
 
 
@@ -95,7 +108,7 @@ def train_state(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_ru
     copied = net.init_from_phase(phase)  # F2 starts from F1's feature extractor
     module = ClassifierModule(net, float(cfg.train.lr), float(cfg.train.weight_decay), str(cfg.train.lr_schedule))
     trainer = fit(cfg, "train_state", module, datamodule(cfg, "state"), cfg.train.epochs.state, data_hash, run_id, fast_dev_run)
-    path = io.save(model_path(cfg, "state"), net, "state", to_dict(cfg.model), n, initialised_from_phase=len(copied))
+    path = save_model(model_path(cfg, "state"), net, "state", cfg, initialised_from_phase=len(copied))
     return net, trainer, path
 
 
@@ -130,8 +143,8 @@ def train_action(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_r
     net = io.build("action", to_dict(cfg.model), n, in_features=state_net.embed_features)
     module = RegressionModule(net, float(cfg.train.lr), OMEGA_SCALE, float(cfg.train.weight_decay), str(cfg.train.lr_schedule))
     trainer = fit(cfg, "train_action", module, loaders, cfg.train.epochs.action, data_hash, run_id, fast_dev_run)
-    path = io.save(model_path(cfg, "action"), net, "action", to_dict(cfg.model), n, output_scale=OMEGA_SCALE,
-                   action_phases=list(cfg.train.action_phases))
+    path = save_model(model_path(cfg, "action"), net, "action", cfg, output_scale=OMEGA_SCALE,
+                      action_phases=list(cfg.train.action_phases))
     return net, trainer, path
 
 
@@ -140,7 +153,7 @@ def train_bc(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: 
     net = io.build("bc", to_dict(cfg.model), n)
     module = RegressionModule(net, float(cfg.train.lr), THETA_SCALE, float(cfg.train.weight_decay), str(cfg.train.lr_schedule))
     trainer = fit(cfg, "train_bc", module, datamodule(cfg, "tilt"), cfg.train.epochs.bc, data_hash, run_id, fast_dev_run)
-    path = io.save(model_path(cfg, "bc"), net, "bc", to_dict(cfg.model), n, output_scale=THETA_SCALE)
+    path = save_model(model_path(cfg, "bc"), net, "bc", cfg, output_scale=THETA_SCALE)
     return net, trainer, path
 
 
