@@ -57,7 +57,7 @@ train:
   num_workers: 0
   frame_stride: 2
   augment: {brightness: 0.1, contrast: 0.1, shift_px: 2}
-  epochs: {phase: 4, state: 10, action: 30, bc: 6}
+  epochs: {phase: 6, state: 12, action: 30, bc: 6}
   action_phases: [1, 2]
 trainer: {_target_: lightning.Trainer, accelerator: cpu, devices: 1, num_nodes: 1,
   strategy: auto, precision: 32-true, deterministic: false, log_every_n_steps: 20,

@@ -19,7 +19,7 @@ def main() -> None:
     Path("metrics").mkdir(exist_ok=True)
     Path("metrics/ingest.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
     out = Path(p.out_dir)
-    with stage_run("ingest", cfg, data_hash=digest_files([out / "index.parquet", out / "episodes.json"])):
+    with stage_run("ingest", cfg, data_hash=digest_files([out / "index.parquet", out / "episodes.json", out / "frames.npy"])):
         import mlflow
 
         mlflow.log_metrics({k: v for k, v in result.metrics.items() if isinstance(v, (int, float))})

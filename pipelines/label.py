@@ -32,7 +32,7 @@ def main() -> None:
     used.groupby(["split", "state"]).size().rename("frames").reset_index().to_csv(plots / "state_counts.csv", index=False)
     plot_label_timelines(dataset, result.labels, result.episodes, plots / "label_timelines.png")
     out = Path(p.out_dir)
-    with stage_run("label", cfg, data_hash=digest_files([dataset / "index.parquet", dataset / "episodes.json"])):
+    with stage_run("label", cfg, data_hash=digest_files([dataset / "index.parquet", dataset / "episodes.json", dataset / "frames.npy"])):
         import mlflow
 
         flat = {"episodes": metrics["episodes"], **{f"episodes_{k}": v for k, v in metrics["episodes_by_split"].items()},

@@ -12,8 +12,8 @@ augment:
   contrast: 0.1
   shift_px: 2
 epochs:
-  phase: 4
-  state: 10
+  phase: 6
+  state: 12
   action: 30
   bc: 6
 action_phases: [1, 2]  # F3 acts in pouring and slowing down (Algorithm 2); approach/leave use fixed velocities

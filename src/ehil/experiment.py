@@ -16,7 +16,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from ehil.config import to_dict
-from ehil.tracking import child_run, digest_files, stage_run
+from ehil.tracking import child_run, stage_run
 from ehil.training import stages
 
 HIERARCHIES = {"ehil": ("train_phase", "train_state", "train_action"), "bc": ("train_bc",)}
@@ -33,7 +33,7 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
     cfg = OmegaConf.merge(cfg, {"train": {"out_dir": str(out_dir / "models"),
                                           "checkpoints_dir": str(out_dir / "checkpoints")}})
     p = stages.paths(cfg)
-    data_hash = digest_files([p["labels"] / "labels.parquet", p["dataset"] / "index.parquet"])
+    data_hash = stages.data_hash(cfg)
     with stage_run(f"experiment {method} seed={cfg.seed}", cfg, data_hash) as run:
         mlflow.set_tags({"method": method, "seed": str(cfg.seed), "ehil.kind": "experiment"})
         for name in HIERARCHIES[method]:

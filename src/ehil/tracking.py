@@ -40,16 +40,30 @@ def git_commit(root: Path | None = None) -> str:
         return "unknown"
 
 
+LARGE_FILE = 64 << 20
+SAMPLES = 256
+
+
 def digest_files(paths) -> str:
-    """md5 over the names and contents of the given files (folders walked in sorted order)."""
+    """md5 over the names and contents of the given files (folders walked in sorted order).
+
+    Files over 64 MiB (the frame array) are fingerprinted by their size and 256 evenly spaced
+    64 KiB blocks: a re-rendered or re-ingested dataset changes nearly every block."""
     h = hashlib.md5()
     for p in sorted(Path(p) for p in paths):
         files = sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p]
         for f in files:
             h.update(str(f.relative_to(p.parent)).encode())
+            size = f.stat().st_size
             with open(f, "rb") as fh:
-                for chunk in iter(lambda: fh.read(1 << 20), b""):
-                    h.update(chunk)
+                if size > LARGE_FILE:
+                    h.update(str(size).encode())
+                    for i in range(SAMPLES):
+                        fh.seek(i * (size - (1 << 16)) // (SAMPLES - 1))
+                        h.update(fh.read(1 << 16))
+                else:
+                    for chunk in iter(lambda: fh.read(1 << 20), b""):
+                        h.update(chunk)
     return h.hexdigest()
 
 

@@ -29,6 +29,7 @@ DRINK_COLORS = {
 VIEW_X = (-0.16, 0.10)
 VIEW_Y = (-0.015, 0.18)
 NOISE_PAD = 16
+PITCH = 0.3  # a horizontal circle's height-to-width ratio in the picture: the camera looks slightly down
 SHIFT = 3  # sub-pixel bits for OpenCV's polygon drawing
 ONE = 1 << SHIFT
 
@@ -144,23 +145,18 @@ class Renderer:
             fr = np.array([tgt.radius(h) for h in fh])
             drink = np.concatenate([np.stack([-fr, fh + base], 1)[::-1], np.stack([fr, fh + base], 1)])
             self._blend_poly(img, drink, self.drink_color, 0.85)
-            # The surface seen slightly from above: a flat ellipse at the fill height.
+            # The camera looks slightly down: the drink's surface is an ellipse at the fill height, as
+            # wide as the container there (a bowl's surface grows fast as it fills), lit from above.
             r = tgt.radius(fill_h)
-            c = self.px([(0.0, base + fill_h)])[0]
-            axes = (int(r * self.px_per_m * ONE), int(0.12 * r * self.px_per_m * ONE))
-            lighter = tuple(min(255, int(ch * 1.35 + 25)) for ch in self.drink_color)
-            cv2.ellipse(img, tuple(c), axes, -self._cam_angle(), 0, 360, lighter, 1, cv2.LINE_AA, SHIFT)
+            lighter = tuple(min(255, int(ch * 1.3 + 30)) for ch in self.drink_color)
+            self._blend_poly(img, ellipse(r, base + fill_h), lighter, 0.9)
         dark = tuple(int(ch * 0.6) for ch in self.container_color)
         wall_l = np.stack([-rs - 0.001, hs + base], 1)
         wall_r = np.stack([rs + 0.001, hs + base], 1)
         thick = self.length(0.002)
         cv2.polylines(img, [self.px(wall_l), self.px(wall_r), self.px([(-rs[0], 0.0), (rs[0], 0.0)])], False, dark, thick, cv2.LINE_AA, SHIFT)
-        c = self.px([(0.0, base + tgt.height)])[0]
-        axes = (int((rs[-1] + 0.001) * self.px_per_m * ONE), int(0.12 * rs[-1] * self.px_per_m * ONE))
-        cv2.ellipse(img, tuple(c), axes, -self._cam_angle(), 0, 360, dark, max(1, thick // 2), cv2.LINE_AA, SHIFT)
-
-    def _cam_angle(self) -> float:
-        return math.degrees(math.atan2(self.affine[1, 0], self.affine[0, 0]))
+        cv2.polylines(img, [self.px(ellipse(rs[-1] + 0.001, base + tgt.height))], True, dark, max(1, thick // 2),
+                      cv2.LINE_AA, SHIFT)
 
     def _draw_additions(self, img):
         w = self.world
@@ -261,6 +257,12 @@ class Renderer:
         k, dy, dx = self.noise_rng.integers(0, (4, NOISE_PAD, NOISE_PAD))
         noise = self.noise_bank[k, dy:dy + self.h, dx:dx + self.w]
         return cv2.add(lit, noise, dtype=cv2.CV_8U)
+
+
+def ellipse(r: float, y: float, n: int = 28) -> np.ndarray:
+    """A horizontal circle of radius r at height y, as the slightly-downward camera sees it."""
+    t = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+    return np.stack([r * np.cos(t), y + PITCH * r * np.sin(t)], 1)
 
 
 def clip_below(poly: np.ndarray, level: float) -> np.ndarray:

@@ -8,8 +8,9 @@ import sys
 from pathlib import Path
 
 from ehil.config import load_params
-from ehil.tracking import digest_files, stage_run
-from ehil.training.stages import STAGES, is_rank_zero, paths
+from ehil.tracking import stage_run
+from ehil.training.stages import STAGES, is_rank_zero
+from ehil.training.stages import data_hash as stages_data_hash
 
 
 def plot_curves(run_id: str, out: Path) -> Path | None:
@@ -42,8 +43,7 @@ def run_stage(name: str, argv=None) -> dict:
     import mlflow
 
     cfg = load_params(overrides=list(sys.argv[1:] if argv is None else argv))
-    p = paths(cfg)
-    data_hash = digest_files([p["labels"] / "labels.parquet", p["dataset"] / "index.parquet"])
+    data_hash = stages_data_hash(cfg)
     if not is_rank_zero():  # DDP's extra processes train, but neither log nor save
         STAGES[name](cfg, data_hash, None)
         return {}

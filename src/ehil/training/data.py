@@ -46,6 +46,8 @@ class FrameDataset(Dataset):
             c = 1.0 + (float(torch.rand(())) * 2 - 1) * a.get("contrast", 0.0)
             m = x.mean()
             x = ((x - m) * c + m) * b
+            if a.get("color", 0):  # per-channel gain: the world's lighting tint varies per episode
+                x = x * (1.0 + (torch.rand(3, 1, 1) * 2 - 1) * a["color"])
             s = int(a.get("shift_px", 0))
             if s:
                 dy, dx = torch.randint(-s, s + 1, (2,)).tolist()

@@ -46,6 +46,14 @@ def save_model(path, net, kind, cfg, **extra):
     return Path(path)
 
 
+def data_hash(cfg) -> str:
+    """What the training read: the labels, the index and the frames (fingerprinted)."""
+    from ehil.tracking import digest_files
+
+    p = paths(cfg)
+    return digest_files([p["labels"] / "labels.parquet", p["dataset"] / "index.parquet", p["dataset"] / "frames.npy"])
+
+
 def model_path(cfg, kind: str) -> Path:
     return paths(cfg)["models"] / kind / "model.pt"
 
