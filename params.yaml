@@ -56,7 +56,7 @@ train:
   weight_decay: 0.0
   num_workers: 0
   frame_stride: 2
-  augment: {brightness: 0.1, contrast: 0.1, shift_px: 2}
+  augment: {brightness: 0.2, contrast: 0.2, color: 0.1, shift_px: 5}
   epochs: {phase: 6, state: 12, action: 30, bc: 6}
   action_phases: [1, 2]
 trainer: {_target_: lightning.Trainer, accelerator: cpu, devices: 1, num_nodes: 1,

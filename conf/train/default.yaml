@@ -7,10 +7,11 @@ lr_schedule: cosine  # or constant (the paper)
 weight_decay: 0.0
 num_workers: 0
 frame_stride: 2  # train on every 2nd frame: neighbouring frames of a pour are nearly the same picture
-augment:
-  brightness: 0.1
-  contrast: 0.1
-  shift_px: 2
+augment:  # the world's per-episode nuisances: lighting level and tint, camera pose
+  brightness: 0.2
+  contrast: 0.2
+  color: 0.1
+  shift_px: 5
 epochs:
   phase: 6
   state: 12

@@ -17,13 +17,29 @@ def adam(module: L.LightningModule):
     return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "epoch"}}
 
 
-class ClassifierModule(L.LightningModule):
-    """F1 (phases) or F2 (states)."""
+class _SupervisedModule(L.LightningModule):
+    """One network, one loss (``_step``), Adam; train and val steps log per epoch."""
 
     def __init__(self, net: nn.Module, lr: float = 1e-4, weight_decay: float = 0.0, schedule: str = "constant"):
         super().__init__()
         self.net = net
         self.lr, self.weight_decay, self.schedule = lr, weight_decay, schedule
+
+    def _log(self, name: str, value, n: int, prog_bar: bool = True) -> None:
+        self.log(name, value, on_step=False, on_epoch=True, prog_bar=prog_bar, batch_size=n)
+
+    def training_step(self, batch, _):
+        return self._step(batch, "train")
+
+    def validation_step(self, batch, _):
+        self._step(batch, "val")
+
+    def configure_optimizers(self):
+        return adam(self)
+
+
+class ClassifierModule(_SupervisedModule):
+    """F1 (phases) or F2 (states): cross-entropy."""
 
     def forward(self, x):
         return self.net(x)
@@ -32,29 +48,18 @@ class ClassifierModule(L.LightningModule):
         x, y = batch
         logits = self(x)
         loss = F.cross_entropy(logits, y)
-        acc = (logits.argmax(1) == y).float().mean()
-        self.log(f"{split}_loss", loss, on_step=False, on_epoch=True, prog_bar=True, batch_size=len(y))
-        self.log(f"{split}_acc", acc, on_step=False, on_epoch=True, prog_bar=True, batch_size=len(y))
+        self._log(f"{split}_loss", loss, len(y))
+        self._log(f"{split}_acc", (logits.argmax(1) == y).float().mean(), len(y))
         return loss
 
-    def training_step(self, batch, _):
-        return self._step(batch, "train")
 
-    def validation_step(self, batch, _):
-        self._step(batch, "val")
-
-    def configure_optimizers(self):
-        return adam(self)
-
-
-class RegressionModule(L.LightningModule):
-    """F3 (omega from f(.) features) or BC (angle from pixels). ``scale`` makes the target O(1)."""
+class RegressionModule(_SupervisedModule):
+    """F3 (omega from f(.) features) or BC (angle from pixels): MSE. ``scale`` makes the target O(1)."""
 
     def __init__(self, net: nn.Module, lr: float = 1e-4, scale: float = 1.0, weight_decay: float = 0.0,
                  schedule: str = "constant"):
-        super().__init__()
-        self.net = net
-        self.lr, self.scale, self.weight_decay, self.schedule = lr, scale, weight_decay, schedule
+        super().__init__(net, lr, weight_decay, schedule)
+        self.scale = scale
 
     def forward(self, x):
         return self.net(x) * self.scale
@@ -63,15 +68,6 @@ class RegressionModule(L.LightningModule):
         x, y = batch
         pred = self.net(x)
         loss = F.mse_loss(pred, y / self.scale)
-        self.log(f"{split}_loss", loss, on_step=False, on_epoch=True, prog_bar=True, batch_size=len(y))
-        self.log(f"{split}_mse", F.mse_loss(pred * self.scale, y), on_step=False, on_epoch=True, batch_size=len(y))
+        self._log(f"{split}_loss", loss, len(y))
+        self._log(f"{split}_mse", F.mse_loss(pred * self.scale, y), len(y), prog_bar=False)
         return loss
-
-    def training_step(self, batch, _):
-        return self._step(batch, "train")
-
-    def validation_step(self, batch, _):
-        self._step(batch, "val")
-
-    def configure_optimizers(self):
-        return adam(self)
