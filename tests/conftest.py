@@ -1,7 +1,6 @@
 """Shared fixtures: a handful of short, low-resolution episodes recorded in the world
 (the smoke profile's settings), and their ingested dataset."""
 
-import os
 import shutil
 from pathlib import Path
 

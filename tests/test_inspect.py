@@ -1,7 +1,6 @@
 """Looking at labelled episodes: contact sheets and annotated videos."""
 
 import cv2
-import pandas as pd
 
 from ehil.data.inspect import annotated_video, contact_sheet, main
 from ehil.data.label import label_dataset

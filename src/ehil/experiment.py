@@ -15,7 +15,6 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from ehil.config import to_dict
 from ehil.tracking import child_run, stage_run
 from ehil.training import stages
 

@@ -272,11 +272,11 @@ def validate_episode(path: Path, known_scenes=None, fps: float = 25.0, decode: b
     _check_annotations(chk)
     _check_video(chk, decode)
     if chk.ok:
-        _check_lengths(chk)
+        check_lengths(chk)
     return chk
 
 
-def _check_lengths(chk: EpisodeCheck) -> None:
+def check_lengths(chk: EpisodeCheck) -> None:
     """Video and kinematics must cover the same time span (to within one frame)."""
     fps = float(chk.meta["fps"])
     ts = chk.kinematics["timestamp"].to_numpy()

@@ -85,7 +85,7 @@ def _load_episode(args):
         problems.append(fmt.Problem(fmt.VIDEO, "frames", f"truncated: {len(frames)} decodable frames of {chk.video_frames} in the header"))
     if not problems:
         chk.video_frames = len(frames)
-        fmt._check_lengths(chk)  # with the decoded count: catches kinematics longer or shorter than the video
+        fmt.check_lengths(chk)  # with the decoded count: catches kinematics longer or shorter than the video
         problems = chk.problems
     table = None
     truth = None
@@ -216,7 +216,7 @@ def _write_frames(npy_path: Path, raw_path: Path, shape) -> None:
 
 
 def render_report(result: IngestResult, input_dir: Path, resolution) -> str:
-    lines = [f"# Ingest report", "", f"- input: `{input_dir}`", f"- resolution: {resolution[0]}x{resolution[1]}",
+    lines = ["# Ingest report", "", f"- input: `{input_dir}`", f"- resolution: {resolution[0]}x{resolution[1]}",
              f"- episodes ingested: {len(result.ingested)}", f"- episodes quarantined: {len(result.quarantined)}",
              f"- frames: {result.frames}", ""]
     if result.quarantined:

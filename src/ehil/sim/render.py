@@ -121,7 +121,6 @@ class Renderer:
 
     # --- per frame ------------------------------------------------------------------------
     def render(self) -> np.ndarray:
-        w = self.world
         img = self.static.copy()
         self._draw_target(img)
         self._draw_additions(img)
