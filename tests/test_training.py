@@ -87,3 +87,13 @@ def test_a_stopped_training_resumes_from_its_last_checkpoint(train_cfg):
     _, second, _ = stages.train_phase(cfg2)
     # Restored at the end of epoch 1: only the second epoch ran.
     assert second.global_step == 2 * steps_per_epoch and second.current_epoch == 2
+
+
+def test_training_is_reproducible_for_a_seed(train_cfg):
+    runs = []
+    for i in range(2):
+        cfg = OmegaConf.merge(train_cfg, {"train": {"checkpoints_dir": f"{train_cfg.train.checkpoints_dir}_seed{i}",
+                                                    "epochs": {"phase": 1}}})
+        net, _, _ = stages.train_phase(cfg)
+        runs.append({k: v.clone() for k, v in net.state_dict().items()})
+    assert all(torch.equal(runs[0][k], runs[1][k]) for k in runs[0])

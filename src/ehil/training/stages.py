@@ -9,6 +9,7 @@ data, so a stopped training resumes from ``last.ckpt`` and a changed one starts 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from pathlib import Path
@@ -78,7 +79,6 @@ def fit(cfg, stage: str, module: L.LightningModule, data, epochs: int, data_hash
     """Train with the configured Trainer; resume from this stage's last checkpoint when one exists."""
     from lightning.pytorch.callbacks import ModelCheckpoint
 
-    L.seed_everything(int(cfg.seed), workers=True)
     ckpt_dir = Path(cfg.train.checkpoints_dir) / stage / run_key(cfg, stage, data_hash)
     callbacks = [] if fast_dev_run else [ModelCheckpoint(
         dirpath=ckpt_dir, filename="epoch{epoch:03d}", save_last=True, monitor="val_loss", save_top_k=1,
@@ -100,6 +100,16 @@ def fit(cfg, stage: str, module: L.LightningModule, data, epochs: int, data_hash
     return trainer
 
 
+def seeded(stage):
+    """Seed everything before the stage builds its network: initial weights, shuffling, augmentation."""
+    @functools.wraps(stage)
+    def run(cfg, *args, **kwargs):
+        L.seed_everything(int(cfg.seed), workers=True)
+        return stage(cfg, *args, **kwargs)
+    return run
+
+
+@seeded
 def train_phase(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
     n = int(cfg.data.label.n_states)
     net = io.build("phase", to_dict(cfg.model), n)
@@ -109,6 +119,7 @@ def train_phase(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_ru
     return net, trainer, path
 
 
+@seeded
 def train_state(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
     n = int(cfg.data.label.n_states)
     phase, _ = io.load(model_path(cfg, "phase"))
@@ -138,6 +149,7 @@ def action_features(cfg, state_net, split: str, stride: int):
     return embed_frames(state_net, frames), torch.from_numpy(rows.omega.to_numpy(np.float32))
 
 
+@seeded
 def train_action(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
     n = int(cfg.data.label.n_states)
     state_net, _ = io.load(model_path(cfg, "state"))
@@ -156,6 +168,7 @@ def train_action(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_r
     return net, trainer, path
 
 
+@seeded
 def train_bc(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
     n = int(cfg.data.label.n_states)
     net = io.build("bc", to_dict(cfg.model), n)
