@@ -161,3 +161,80 @@ stages:
           cache: false
           x: scene
           y: state_accuracy
+
+  tune_lambda:
+    cmd: python pipelines/tune_lambda.py
+    deps:
+      - pipelines/tune_lambda.py
+      - src/ehil/deploy
+      - src/ehil/evaluation/lambda_tuning.py
+      - ${data.ingest.out_dir}
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+    params:
+      - deploy
+    outs:
+      - plots/lambda_traces.png:
+          cache: false
+    metrics:
+      - metrics/tune_lambda.json:
+          cache: false
+    plots:
+      - plots/lambda_grid.csv:
+          cache: false
+          x: lambda
+          y: accuracy
+
+  evaluate_online:
+    cmd: python pipelines/evaluate_online.py
+    deps:
+      - pipelines/evaluate_online.py
+      - src/ehil/deploy
+      - src/ehil/evaluation/online.py
+      - src/ehil/sim
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+      - ${train.out_dir}/action
+      - ${train.out_dir}/bc
+      - metrics/tune_lambda.json
+    params:
+      - world
+      - deploy
+      - evaluate
+      - data.ingest.resolution
+    outs:
+      - ${evaluate.out_dir}
+      - plots/online_success.png:
+          cache: false
+    metrics:
+      - metrics/online.json:
+          cache: false
+    plots:
+      - plots/online_success.csv:
+          cache: false
+          template: bar_horizontal
+          x: rate
+          y: case
+
+  export:
+    cmd: python pipelines/export.py
+    deps:
+      - pipelines/export.py
+      - src/ehil/deploy
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+      - ${train.out_dir}/action
+      - ${train.out_dir}/bc
+      - metrics/tune_lambda.json
+      - metrics/offline.json
+      - metrics/online.json
+    params:
+      - deploy
+    outs:
+      - ${deploy.bundle_dir}
+    metrics:
+      - metrics/export.json:
+          cache: false

@@ -58,9 +58,52 @@ train:
   frame_stride: 2
   augment: {brightness: 0.2, contrast: 0.2, color: 0.1, shift_px: 5}
   epochs: {phase: 6, state: 12, action: 30, bc: 6}
+  bc_horizon_s: 0.4
   action_phases: [1, 2]
 trainer: {_target_: lightning.Trainer, accelerator: cpu, devices: 1, num_nodes: 1,
   strategy: auto, precision: 32-true, deterministic: false, log_every_n_steps: 20,
   num_sanity_val_steps: 0, enable_progress_bar: true, enable_model_summary: false}
 method: {name: ehil}
+deploy:
+  lambda: 0.2
+  alpha_quantile: 0.99
+  tune:
+    grid: [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45]
+    splits: [test, heldout]
+    trace_episodes: 2
+  bundle_dir: bundle
+  registered_model: ehil-pouring
+evaluate:
+  out_dir: data/online
+  workers: 2
+  seed: 50000
+  world_resolution: [320, 240]
+  videos_per_suite: 1
+  success:
+    seen_scenes: [17, 18, 19, 20]
+    unseen_scenes: [21, 22, 23, 24]
+    trials_per_scene: 10
+  adaptability:
+    trials_per_case: 5
+    cases:
+    - {case: C1, scene: 17, initial_state: 5}
+    - {case: C2, scene: 18, initial_state: 2}
+    - {case: C3, scene: 19, initial_state: 3}
+    - {case: C4, scene: 27, initial_state: 2}
+    - {case: C5, scene: 7, k1: 2, k2: 3, kind: drink}
+    - {case: C6, scene: 19, k1: 3, k2: 5, kind: ice}
+    - {case: C7, scene: 31, k1: 2, k2: 3, kind: drink}
+    - {case: C8, scene: 33, k1: 3, k2: 4, kind: ice}
+  manipulability:
+    trials_per_case: 5
+    cases:
+    - {scene: 28, goal_ml: 90}
+    - {scene: 32, goal_ml: 70}
+    - {scene: 32, goal_ml: 110}
+    - {scene: 34, goal_ml: 90}
+    - {scene: 34, goal_ml: 130}
+  lambda_ablation:
+    lambdas: [0.0, 0.1, 0.2, 0.3, 0.4]
+    scenes: [21, 22, 23, 24]
+    trials_per_scene: 2
 profile: default

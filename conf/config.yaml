@@ -10,6 +10,8 @@ defaults:
   - train: default
   - trainer: default
   - method: ehil
+  - deploy: default
+  - evaluate: default
   - profile: default
 
 seed: 0

@@ -1,4 +1,4 @@
-"""Hydra entry point: one experiment (train, then offline evaluation) per composed config.
+"""Hydra entry point: one experiment (train, offline evaluation, closed-loop success) per composed config.
 
     python pipelines/experiment.py -m method=ehil,bc seed=0,1,2
 """
@@ -15,8 +15,8 @@ from ehil.experiment import run_experiment
 @hydra.main(config_path="../conf", config_name="config", version_base=None)
 def main(cfg: DictConfig) -> float:
     metrics = run_experiment(cfg, Path(HydraConfig.get().runtime.output_dir))
-    test = metrics["table3"]["test"]
-    return test.get("hierarchy2_accuracy", -test.get("bc_mse", 0.0))  # what a sweeper would optimise
+    online = metrics["online"]["success"][str(cfg.method.name)]["overall"]
+    return online["rate"]  # what a sweeper would optimise: closed-loop success
 
 
 if __name__ == "__main__":

@@ -13,7 +13,8 @@ from ehil.config import compose
 
 from conftest import ROOT
 
-STAGES = ("episodes", "ingest", "label", "train_phase", "train_state", "train_action", "train_bc", "evaluate_offline")
+STAGES = ("episodes", "ingest", "label", "train_phase", "train_state", "train_action", "train_bc", "evaluate_offline",
+          "tune_lambda", "evaluate_online", "export")
 
 
 @pytest.fixture(scope="module")
@@ -50,6 +51,34 @@ def test_repro_produces_the_labelled_dataset(repro):
     assert (proj / "plots/confusion_state.png").is_file() and (proj / "models/action/model.pt").is_file()
 
 
+def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
+    import pandas as pd
+
+    from ehil.deploy.bundle import load_bundle
+
+    proj, _, _, _ = repro
+    tuning = yaml.safe_load((proj / "metrics/tune_lambda.json").read_text())
+    assert tuning["lambda"] in (0.0, 0.2, 0.4) and set(tuning["grid"]) == {"0", "0.2", "0.4"}
+    online = yaml.safe_load((proj / "metrics/online.json").read_text())
+    trials = pd.read_csv(proj / "data/online/trials.csv")
+    # smoke: 1 trial per scene, seen 18 + unseen 21, both methods on the same seeds
+    assert len(trials[trials.suite == "success"]) == 4
+    assert set(trials[trials.method == "ehil"].seed) >= set(trials[trials.method == "bc"].seed)
+    for method in ("ehil", "bc"):
+        r = online["success"][method]["overall"]
+        assert r["trials"] == 2 and 0.0 <= r["ci95"][0] <= r["rate"] <= r["ci95"][1] <= 1.0
+        assert set(online["success"][method]["failures"]) == {"miss", "overflow", "dribble", "surge", "underfill"}
+    assert set(online["adaptability"]) == {"C2", "C5"} and online["lambda_ablation"]["0.3"]["trials"] == 1
+    assert online["manipulability"]["ehil"]["28@90ml"]["goal_ml"] == 90
+    traces = pd.read_parquet(proj / "data/online/traces.parquet")
+    assert set(traces.trial_id) == set(trials.trial_id)
+    assert list((proj / "data/online/videos").glob("*.mp4"))
+    bundle = load_bundle(proj / "bundle")
+    assert bundle.manifest["lambda"] == tuning["lambda"]
+    assert bundle.manifest["metrics"]["online"]["success"]["ehil"]["overall"]["trials"] == 2
+    assert yaml.safe_load((proj / "metrics/export.json").read_text())["matches_evaluated_bundle"] is True
+
+
 def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repro):
     from mlflow.tracking import MlflowClient
 
@@ -72,6 +101,14 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     assert len(label.data.tags["data.hash"]) == 32 and "git.commit" in label.data.tags
     artifacts = {a.path for a in client.list_artifacts(label.info.run_id)}
     assert {"config.yaml", "episodes.csv", "deploy_stats.json", "label_timelines.png", "report.md"} <= artifacts
+    online = runs["evaluate_online"]
+    assert "success.ehil.overall.rate" in online.data.metrics and "success.bc.unseen.trials" in online.data.metrics
+    assert {"trials.csv", "online_success.png", "videos"} <= {a.path for a in client.list_artifacts(online.info.run_id)}
+    export = runs["export"]
+    assert "manifest.json" in {a.path for a in client.list_artifacts(export.info.run_id, "bundle")} | {
+        a.path.split("/")[-1] for a in client.list_artifacts(export.info.run_id, "bundle")}
+    versions = client.search_model_versions("name = 'ehil-pouring'")
+    assert [v.run_id for v in versions] == [export.info.run_id]
     assert runs["episodes"].data.metrics["teleop_success_rate_seen"] >= 0.5
 
 
@@ -89,7 +126,7 @@ def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
     jobs = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{sweeps[0].info.run_id}'")
     assert sorted(r.data.tags["method"] for r in jobs) == ["bc", "ehil"]
     ehil = next(r for r in jobs if r.data.tags["method"] == "ehil")
-    assert "test_hierarchy2_accuracy" in ehil.data.metrics
+    assert "test_hierarchy2_accuracy" in ehil.data.metrics and "online_overall_success_rate" in ehil.data.metrics
     hierarchies = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{ehil.info.run_id}'")
     assert sorted(r.info.run_name for r in hierarchies) == ["train_action", "train_phase", "train_state"]
 

@@ -29,3 +29,26 @@ train:
     state: 1
     action: 2
     bc: 1
+deploy:
+  tune:
+    grid: [0.0, 0.2, 0.4]
+    trace_episodes: 1
+evaluate:
+  world_resolution: [160, 120]
+  success:
+    seen_scenes: [18]
+    unseen_scenes: [21]
+    trials_per_scene: 1
+  adaptability:
+    trials_per_case: 1
+    cases:
+      - {case: C2, scene: 18, initial_state: 2}
+      - {case: C5, scene: 18, k1: 2, k2: 3, kind: drink}
+  manipulability:
+    trials_per_case: 1
+    cases:
+      - {scene: 28, goal_ml: 90}
+  lambda_ablation:
+    lambdas: [0.0, 0.3]
+    scenes: [21]
+    trials_per_scene: 1

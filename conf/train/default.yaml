@@ -17,4 +17,5 @@ epochs:
   state: 12
   action: 30
   bc: 6
+bc_horizon_s: 0.4  # BC's target: the tilt this far ahead (the tilt now is visible; the next pose is the action)
 action_phases: [1, 2]  # F3 acts in pouring and slowing down (Algorithm 2); approach/leave use fixed velocities

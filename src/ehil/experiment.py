@@ -1,4 +1,5 @@
-"""One experiment for a composed config: train the method, then evaluate it offline.
+"""One experiment for a composed config: train the method, evaluate it offline, then closed
+loop on the success suite (seen and unseen scenes) of ``evaluate``.
 
     python pipelines/experiment.py method=bc
     python pipelines/experiment.py -m method=ehil,bc seed=0,1,2        # six jobs, one MLflow parent
@@ -19,6 +20,28 @@ from ehil.tracking import child_run, stage_run
 from ehil.training import stages
 
 HIERARCHIES = {"ehil": ("train_phase", "train_state", "train_action"), "bc": ("train_bc",)}
+
+
+def closed_loop(cfg: DictConfig, method: str, p: dict, out_dir: Path) -> dict:
+    """The method's closed-loop success in the world, through an exported bundle."""
+    import tempfile
+
+    from ehil.config import to_dict
+    from ehil.deploy.bundle import write_bundle
+    from ehil.deploy.constraints import limits_from_labels
+    from ehil.evaluation.online import plan_trials, run_trials, summarise
+    from ehil.sim.world import PhysicsConfig
+
+    ev = cfg.evaluate
+    limits = limits_from_labels(p["labels"], cfg.deploy.alpha_quantile)
+    trials = plan_trials(ev, int(cfg.data.label.n_states), suites=("success",), methods=(method,))
+    with tempfile.TemporaryDirectory() as tmp:
+        write_bundle(tmp, p["models"], limits, float(cfg.deploy["lambda"]), cfg.data.ingest.resolution,
+                     int(cfg.data.ingest.fps), methods=(method,))
+        records, _ = run_trials(tmp, trials, PhysicsConfig(**to_dict(cfg.world.physics)), ev.world_resolution,
+                                int(ev.workers), video_dir=None)
+    records.to_csv(out_dir / "trials.csv", index=False)
+    return summarise(records)
 
 
 def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
@@ -44,6 +67,10 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
         mlflow.log_metrics(flat)
         for png in sorted((out_dir / "plots").glob("*.png")):
             mlflow.log_artifact(str(png))
+        metrics["online"] = closed_loop(cfg, method, p, out_dir)
+        for group, r in metrics["online"].get("success", {}).get(method, {}).items():
+            if group in ("seen", "unseen", "overall"):
+                mlflow.log_metrics({f"online_{group}_success_rate": r["rate"], f"online_{group}_trials": r["trials"]})
         (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         metrics["run_id"] = run.info.run_id
     return metrics

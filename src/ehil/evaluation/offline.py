@@ -13,7 +13,7 @@ import torch
 from ehil.data.ingest import load_frames
 from ehil.data.label import PHASE_NAMES
 from ehil.models import io
-from ehil.training.data import to_tensor
+from ehil.training.data import add_tilt_ahead, to_tensor
 
 
 @torch.no_grad()
@@ -87,6 +87,7 @@ def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("e
     if "bc" in methods:
         bc_net, bdoc = io.load(models_dir / "bc" / "model.pt")
         labels["tilt_pred"] = predict(bc_net, frames, samples) * float(bdoc["output_scale"])
+        labels["tilt_target"] = add_tilt_ahead(labels, int(bdoc.get("horizon_frames", 0))).tilt_ahead
 
     metrics: dict = {"frames": {s: int((labels.split == s).sum()) for s in ("train", "test")}}
     table = {}
@@ -101,8 +102,8 @@ def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("e
                         # The spread the MSE is to be read against: predicting the mean scores the variance.
                         "omega_variance": float(act.omega.var(ddof=0))})
         if "bc" in methods:
-            row.update({"bc_mse": float(((d.tilt_pred - d.tilt) ** 2).mean()),
-                        "theta_variance": float(d.tilt.var(ddof=0))})
+            row.update({"bc_mse": float(((d.tilt_pred - d.tilt_target) ** 2).mean()),
+                        "theta_variance": float(d.tilt_target.var(ddof=0))})
         table[split] = row
     metrics["table3"] = table
     test = labels[labels.split == "test"]
@@ -113,7 +114,7 @@ def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("e
             r.update({"phase_accuracy": (g.phase_pred == g.phase).mean(), "state_accuracy": (g.state_pred == g.state).mean(),
                       "omega_mse": ((g.omega_pred - g.omega) ** 2)[g.phase.isin(action_phases)].mean()})
         if "bc" in methods:
-            r["bc_mse"] = ((g.tilt_pred - g.tilt) ** 2).mean()
+            r["bc_mse"] = ((g.tilt_pred - g.tilt_target) ** 2).mean()
         return pd.Series(r)
 
     per_scene = test.groupby("scene").apply(scene_row, include_groups=False).reset_index()

@@ -159,17 +159,19 @@ class Renderer:
 
     def _draw_additions(self, img):
         w = self.world
-        for add in w.options.additions:
+        for add, start in zip(w.options.additions, w.addition_start):
+            if start is None:
+                continue
             top = w.rim_height + 0.12
             x = 0.35 * w.target.rim_radius
-            if add.time_s <= w.t < add.time_s + add.duration_s:
+            if start <= w.t < start + add.duration_s:
                 if add.kind == "ice":
-                    y = top - (top - w.surface_height) * (w.t - add.time_s) / add.duration_s
+                    y = top - (top - w.surface_height) * (w.t - start) / add.duration_s
                     self._draw_ice(img, x, y, 2)
                 else:
                     color = DRINK_COLORS["milk"] if add.kind == "milk" else self.drink_color
                     cv2.polylines(img, [self.px([(x, top), (x, w.surface_height)])], False, color, self.length(0.004), cv2.LINE_AA, SHIFT)
-            elif add.kind == "ice" and w.t >= add.time_s + add.duration_s:
+            elif add.kind == "ice" and w.t >= start + add.duration_s:
                 n = max(1, int(add.volume_ml // 8))
                 for i in range(n):
                     self._draw_ice(img, (i - (n - 1) / 2) * 0.012, w.surface_height + 0.002, 1)

@@ -44,12 +44,15 @@ class PhysicsConfig:
 
 @dataclass(frozen=True)
 class Addition:
-    """Drink or ice added to the target during the pour (the paper's Situation B)."""
+    """Drink or ice added to the target during the pour (the paper's Situation B): at ``time_s``,
+    or, with ``at_target_ml``, as soon as the target first holds that much (a person topping up
+    when they see the glass at some level)."""
 
     time_s: float
     volume_ml: float
     kind: str = "drink"  # "drink" (poured from another cup) or "ice" (cubes dropped in)
     duration_s: float = 1.0
+    at_target_ml: float | None = None
 
 
 @dataclass(frozen=True)
@@ -159,6 +162,8 @@ class PouringWorld:
         self.target_vol = min(self.options.initial_fill_ml * ML, cap)
         self.initial_total = self.source + self.target_vol
         self.added = 0.0
+        # When each addition starts: fixed times now, fill-triggered ones once the level is reached.
+        self.addition_start = [a.time_s if a.at_target_ml is None else None for a in self.options.additions]
         self.spilled = {c: 0.0 for c in SPILL_CAUSES}
         self.parcels: deque = deque()  # (arrival time, volume into target, volume missing it)
         self.theta = 0.0
@@ -301,8 +306,13 @@ class PouringWorld:
                 if v_in > 0.0:
                     in_total += v_in
                     self._add_to_target(v_in)
-            for add in self.options.additions:
-                if add.time_s <= self.t - sub / 2 < add.time_s + add.duration_s:
+            for i, add in enumerate(self.options.additions):
+                start = self.addition_start[i]
+                if start is None:
+                    if self.target_vol < add.at_target_ml * ML:
+                        continue
+                    start = self.addition_start[i] = self.t - sub
+                if start <= self.t - sub / 2 < start + add.duration_s:
                     v = add.volume_ml * ML * sub / add.duration_s
                     self.added += v
                     in_total += v

@@ -17,8 +17,17 @@ from torch.utils.data import DataLoader, Dataset
 
 from ehil.data.ingest import load_frames
 
-TARGETS = ("phase", "state", "omega", "tilt")
+TARGETS = ("phase", "state", "omega", "tilt", "tilt_ahead")
 MEAN, STD = 0.5, 0.25  # frames are scaled to [0, 1], then to roughly zero mean and unit spread
+
+
+def add_tilt_ahead(labels: pd.DataFrame, horizon_frames: int) -> pd.DataFrame:
+    """BC's target: the tilt ``horizon_frames`` later in the same episode (the last tilt at the end).
+    The tilt now is plain to see in the frame; where the operator takes the cup next is the action."""
+    labels = labels.copy()
+    labels["tilt_ahead"] = (labels.sort_values("frame").groupby("episode_id").tilt
+                            .transform(lambda s: s.shift(-int(horizon_frames)).fillna(s.iloc[-1])))
+    return labels
 
 
 def to_tensor(frames_uint8: np.ndarray) -> torch.Tensor:
@@ -58,7 +67,7 @@ class FrameDataset(Dataset):
 class PouringDataModule(L.LightningDataModule):
     def __init__(self, dataset_dir, labels_dir, target: str, batch_size: int = 64, num_workers: int = 0,
                  frame_stride: int = 1, augment: dict | None = None, phases=None, seed: int = 0,
-                 val_split: str = "test"):
+                 val_split: str = "test", horizon_frames: int = 0):
         super().__init__()
         if target not in TARGETS:
             raise ValueError(f"target {target!r} is not one of {TARGETS}")
@@ -70,9 +79,12 @@ class PouringDataModule(L.LightningDataModule):
         self.phases = list(phases) if phases is not None else None
         self.seed = int(seed)
         self.val_split = val_split
+        self.horizon_frames = int(horizon_frames)
 
     def rows(self, split: str, stride: int = 1) -> pd.DataFrame:
         labels = pd.read_parquet(self.labels_dir / "labels.parquet")
+        if self.target == "tilt_ahead":
+            labels = add_tilt_ahead(labels, self.horizon_frames)
         rows = labels[labels.split == split]
         if self.phases is not None:
             rows = rows[rows.phase.isin(self.phases)]

@@ -67,11 +67,16 @@ def run_key(cfg, stage: str, data_hash: str) -> str:
     return hashlib.md5(blob.encode()).hexdigest()[:12]
 
 
+def bc_horizon_frames(cfg) -> int:
+    return int(round(float(cfg.train.bc_horizon_s) * int(cfg.data.ingest.fps)))
+
+
 def datamodule(cfg, target: str, phases=None, augment: bool = True) -> PouringDataModule:
     p = paths(cfg)
     t = cfg.train
     return PouringDataModule(p["dataset"], p["labels"], target, t.batch_size, t.num_workers, t.frame_stride,
-                             to_dict(t.augment) if augment else None, phases, int(cfg.seed))
+                             to_dict(t.augment) if augment else None, phases, int(cfg.seed),
+                             horizon_frames=bc_horizon_frames(cfg))
 
 
 def fit(cfg, stage: str, module: L.LightningModule, data, epochs: int, data_hash: str, run_id: str | None,
@@ -173,8 +178,9 @@ def train_bc(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: 
     n = int(cfg.data.label.n_states)
     net = io.build("bc", to_dict(cfg.model), n)
     module = RegressionModule(net, float(cfg.train.lr), THETA_SCALE, float(cfg.train.weight_decay), str(cfg.train.lr_schedule))
-    trainer = fit(cfg, "train_bc", module, datamodule(cfg, "tilt"), cfg.train.epochs.bc, data_hash, run_id, fast_dev_run)
-    path = save_model(model_path(cfg, "bc"), net, "bc", cfg, output_scale=THETA_SCALE)
+    trainer = fit(cfg, "train_bc", module, datamodule(cfg, "tilt_ahead"), cfg.train.epochs.bc, data_hash, run_id, fast_dev_run)
+    path = save_model(model_path(cfg, "bc"), net, "bc", cfg, output_scale=THETA_SCALE,
+                      horizon_frames=bc_horizon_frames(cfg), horizon_s=float(cfg.train.bc_horizon_s))
     return net, trainer, path
 
 

@@ -1,0 +1,73 @@
+"""Benchmark (not a test): latency of one control step (camera frame in, omega/theta out:
+preprocessing, the exported networks, B(.) and M(.)) for EHIL and BC, per profile, on one
+CPU core. Networks are untrained (random weights): the cost does not depend on the weights.
+
+    python benchmarks/control_latency.py [--steps 300] [--profiles default,paper]
+
+At 25 Hz a step must fit in 40 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ehil.config import compose, to_dict
+from ehil.deploy.bundle import write_bundle
+from ehil.deploy.constraints import SafetyLimits
+from ehil.deploy.runtime import Runtime
+from ehil.models import io
+
+STATS = {"n_states": 8, "omega_bounds_per_state": {str(s): [-1.0, 1.0] for s in range(10)},
+         "theta_bounds_per_phase": {str(c): [0.0, 1.5] for c in range(4)}, "omega_approach": 0.5, "omega_leave": -0.6}
+
+
+def bundle_for(profile: str, out: Path) -> tuple[Path, tuple[int, int], tuple[int, int]]:
+    cfg = compose([f"profile={profile}"])
+    model_cfg = to_dict(cfg.model)
+    n = int(cfg.data.label.n_states)
+    state = io.build("state", model_cfg, n)
+    for kind, net, extra in (("phase", io.build("phase", model_cfg, n), {}), ("state", state, {}),
+                             ("action", io.build("action", model_cfg, n, state.embed_features), {"output_scale": 0.1}),
+                             ("bc", io.build("bc", model_cfg, n), {"output_scale": 1.0, "horizon_s": 0.4})):
+        io.save(out / "models" / kind / "model.pt", net, kind, model_cfg, n, **extra)
+    write_bundle(out / "bundle", out / "models", SafetyLimits.from_stats(STATS, alpha_max=3.5), 0.2,
+                 cfg.data.ingest.resolution)
+    return out / "bundle", tuple(cfg.data.ingest.resolution), tuple(cfg.world.resolution)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--profiles", default="default,paper")
+    args = ap.parse_args()
+    torch.set_num_threads(1)  # one core, as a robot's control process would get
+    print(f"torch {torch.__version__}, 1 thread; latency of Runtime.step(frame) per control step")
+    print(f"{'profile':<8} {'method':<6} {'camera':>9} {'network':>9} {'median ms':>10} {'p99 ms':>8} {'steps':>6}")
+    rng = np.random.default_rng(0)
+    for profile in args.profiles.split(","):
+        with tempfile.TemporaryDirectory() as tmp:
+            path, (w, h), (cw, ch) = bundle_for(profile, Path(tmp))
+            frames = rng.integers(0, 255, (16, ch, cw, 3), dtype=np.uint8)
+            steps = args.steps if profile != "paper" else max(20, args.steps // 10)
+            for method in ("ehil", "bc"):
+                rt = Runtime.load(path, method)
+                rt.reset()
+                for i in range(5):  # warm-up
+                    rt.step(frames[i % 16])
+                times = []
+                for i in range(steps):
+                    t0 = time.perf_counter()
+                    rt.step(frames[i % 16])
+                    times.append(1e3 * (time.perf_counter() - t0))
+                print(f"{profile:<8} {method:<6} {cw:>4}x{ch:<4} {w:>4}x{h:<4} {np.median(times):>10.2f} "
+                      f"{np.percentile(times, 99):>8.2f} {steps:>6}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,33 @@
+# Stage evaluate_online: closed-loop trials in the pouring world, from camera frames only.
+out_dir: data/online
+workers: 2
+seed: 50000  # trial t of scene s uses world seed seed + 100 s + t; EHIL and BC get the same trials
+world_resolution: [320, 240]  # rendered as recorded, then resized to the networks' input as ingest does
+videos_per_suite: 1  # annotated videos of the first trials of each suite and method
+success:  # the paper's Table II: seen scenes 17-20, unseen 21-24
+  seen_scenes: [17, 18, 19, 20]
+  unseen_scenes: [21, 22, 23, 24]
+  trials_per_scene: 10
+adaptability:  # Table IV. A: target not empty at the start (initial state k); B: drink/ice added at k1 up to k2
+  trials_per_case: 5
+  cases:
+    - {case: C1, scene: 17, initial_state: 5}
+    - {case: C2, scene: 18, initial_state: 2}
+    - {case: C3, scene: 19, initial_state: 3}
+    - {case: C4, scene: 27, initial_state: 2}
+    - {case: C5, scene: 7, k1: 2, k2: 3, kind: drink}
+    - {case: C6, scene: 19, k1: 3, k2: 5, kind: ice}
+    - {case: C7, scene: 31, k1: 2, k2: 3, kind: drink}
+    - {case: C8, scene: 33, k1: 3, k2: 4, kind: ice}
+manipulability:  # Table V: a goal volume below capacity, by s_goal, no retraining
+  trials_per_case: 5
+  cases:
+    - {scene: 28, goal_ml: 90}
+    - {scene: 32, goal_ml: 70}
+    - {scene: 32, goal_ml: 110}
+    - {scene: 34, goal_ml: 90}
+    - {scene: 34, goal_ml: 130}
+lambda_ablation:  # closed-loop success against lambda (EHIL)
+  lambdas: [0.0, 0.1, 0.2, 0.3, 0.4]
+  scenes: [21, 22, 23, 24]
+  trials_per_scene: 2

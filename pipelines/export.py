@@ -1,0 +1,60 @@
+"""DVC stage `export`: the deployment bundle (torch.export programs and a manifest
+with constraints, lambda, preprocessing, checksums, provenance and the offline and online
+metrics), checked by loading it back, logged to MLflow and registered in its model registry."""
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+from ehil.config import load_params
+from ehil.deploy.bundle import load_bundle, write_bundle
+from ehil.deploy.constraints import limits_from_labels
+from ehil.tracking import digest_files, git_commit, stage_run
+from ehil.training.stages import data_hash, paths
+
+
+def main() -> None:
+    cfg = load_params(overrides=sys.argv[1:])
+    p, dep = paths(cfg), cfg.deploy
+    tuning = json.loads(Path("metrics/tune_lambda.json").read_text())
+    offline = json.loads(Path("metrics/offline.json").read_text())
+    online = json.loads(Path("metrics/online.json").read_text())
+    limits = limits_from_labels(p["labels"], dep.alpha_quantile)
+    out = Path(dep.bundle_dir)
+    if out.exists():
+        shutil.rmtree(out)
+    online_summary = {k: online[k] for k in ("success", "adaptability", "manipulability", "lambda_ablation", "trials")
+                      if k in online}
+    extra = {"git_commit": git_commit(), "data_hash": data_hash(cfg), "profile": str(cfg.profile),
+             "lambda_tuning": {k: tuning[k] for k in ("lambda", "episodes", "per_scene_helps")},
+             "metrics": {"offline": offline["table3"], "online": online_summary}}
+    write_bundle(out, p["models"], limits, tuning["lambda"], cfg.data.ingest.resolution, int(cfg.data.ingest.fps), extra)
+    bundle = load_bundle(out)  # refuse to ship what does not load
+    same = {f: bundle.manifest["files"][f] == h for f, h in online.get("bundle_files_sha256", {}).items()}
+    report = {"bundle": str(out), "files": {f: (out / f).stat().st_size for f in bundle.manifest["files"]},
+              "lambda": bundle.manifest["lambda"], "matches_evaluated_bundle": all(same.values()) if same else None}
+    models = [p["models"] / k / "model.pt" for k in ("phase", "state", "action", "bc")]
+    with stage_run("export", cfg, data_hash=digest_files(models)) as run:
+        import mlflow
+
+        mlflow.log_artifacts(str(out), "bundle")
+        client = mlflow.MlflowClient()
+        name = str(dep.registered_model)
+        try:
+            client.get_registered_model(name)
+        except mlflow.exceptions.MlflowException:
+            client.create_registered_model(name, description="EHIL pouring controller: deployment bundles "
+                                                             "(manifest.json + torch.export programs)")
+        version = client.create_model_version(name, f"{run.info.artifact_uri}/bundle", run.info.run_id,
+                                              tags={"lambda": str(bundle.manifest["lambda"]),
+                                                    "git.commit": bundle.manifest["git_commit"]})
+        report["registered"] = {"name": name, "version": int(version.version)}
+        mlflow.log_dict(report, "export.json")
+    Path("metrics").mkdir(exist_ok=True)
+    Path("metrics/export.json").write_text(json.dumps(report, indent=2) + "\n")
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,211 @@
+"""Algorithm 2 of the paper: the EHIL controller's decision at each 25 Hz step, from the
+outputs of F1, F2 and F3 (the runtime computes them from camera frames), and the BC
+baseline behind the same interface.
+
+Every decision records why: which rule of Algorithm 2 set omega, whether B(.) accepted
+a transition, and which constraint M(.) clamped what.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ehil.deploy.constraints import SafetyLimits, clamp, nearest_to_zero
+from ehil.deploy.transition import determine, goal_state
+
+FPS = 25
+
+
+@dataclass
+class Decision:
+    step: int
+    t: float
+    omega: float  # commanded angular velocity (rad/s), within its state's range
+    theta: float  # commanded tilt (rad), within its phase's range
+    phase: int | None  # c(t) (None for BC, which has no phases)
+    state: int | None  # s(t)
+    omega_model: float  # F3's (or BC's implied) output before M(.)
+    phase_probs: list | None = None
+    state_probs: list | None = None
+    phase_candidate: int | None = None  # c'(t)
+    state_candidate: int | None = None  # s'(t)
+    theta_model: float | None = None  # BC's output before M(.)
+    rules: list = field(default_factory=list)  # why, in words
+    held: bool = False  # a bad frame or model output: the robot held still
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+class EhilController:
+    """Algorithm 2. ``decide(P_phase, P_state, omega')`` -> Decision; ``reset`` before each task."""
+
+    method = "ehil"
+
+    def __init__(self, limits: SafetyLimits, lam: float, fps: int = FPS, s_goal: int | None = None):
+        self.limits = limits
+        self.n = limits.n_states
+        self.lam = float(lam)
+        self.dt = 1.0 / fps
+        self.s_goal = self.n if s_goal is None else int(s_goal)
+        self.reset()
+
+    def reset(self, theta0: float = 0.0, s_goal: int | None = None, goal_ml: float | None = None,
+              capacity_ml: float | None = None) -> None:
+        """A new task from tilt ``theta0``; the goal as s_goal, or as a volume of a container."""
+        if goal_ml is not None:
+            if capacity_ml is None:
+                raise ValueError("a goal volume needs the container's capacity")
+            s_goal = goal_state(goal_ml, capacity_ml, self.n)
+        if s_goal is not None:
+            if not 1 <= int(s_goal) <= self.n:
+                raise ValueError(f"s_goal = {s_goal} must lie in [1, N] = [1, {self.n}]")
+            self.s_goal = int(s_goal)
+        self.phase, self.state = 0, 0
+        self.theta = clamp(float(theta0), 0.0, self.limits.theta_max)
+        self.omega = 0.0
+        self.step_count = 0
+
+    def _advance(self) -> tuple[int, float]:
+        self.step_count += 1
+        return self.step_count, self.step_count * self.dt
+
+    def hold(self, reason: str) -> Decision:
+        """A safe hold (a bad frame): phase and state kept, the robot stands still (omega = 0,
+        theta unchanged). Standing still is the one command exempt from the state's omega range."""
+        step, t = self._advance()
+        self.omega = 0.0
+        return Decision(step, t, 0.0, self.theta, self.phase, self.state, float("nan"), rules=[f"hold: {reason}"],
+                        held=True)
+
+    def _move(self, omega: float, rules: list) -> float:
+        lo, hi = self.limits.theta_range(self.phase, self.theta)
+        want = self.theta + omega * self.dt
+        theta = clamp(want, lo, hi)
+        if theta != want:
+            rules.append(f"theta clamped to [{lo:.3f}, {hi:.3f}] rad of phase {self.phase}")
+        self.theta = theta
+        return theta
+
+    def decide(self, phase_probs, state_probs, omega_model: float) -> Decision:
+        rules: list[str] = []
+        step, t = self._advance()
+        n = self.n
+        # Phase: c = B(F1(o_t)).
+        pt = determine(phase_probs, self.phase, self.lam, n_classes=4)
+        if not pt.valid:
+            rules.append("F1 output unusable: phase kept")
+        elif pt.accepted:
+            rules.append(f"phase {self.phase}->{pt.value}: P lead {pt.lead:.2f} >= lambda {self.lam}")
+        elif pt.candidate != self.phase:
+            rules.append(f"phase {pt.candidate} not accepted: P lead {pt.lead:.2f} < lambda {self.lam}")
+        self.phase = pt.value
+        st = None
+        omega_model = float(omega_model) if omega_model is not None else float("nan")
+        lim = self.limits
+        if self.phase == 0:
+            self.state = 0
+            target, clamp_state = lim.omega_approach, 0
+            rules.append("approaching: omega = omega_0")
+        elif self.phase == 3:
+            self.state = n + 1
+            target, clamp_state = lim.omega_leave, n + 1
+            rules.append("leaving: omega = omega_{N+1}")
+        else:
+            # State: s = B(F2(o_t)) over s(t-1)..N.
+            start = max(self.state, 1)
+            st = determine(state_probs, start, self.lam, last=n, n_classes=n + 2)
+            if not st.valid:
+                rules.append("F2 output unusable: state kept")
+            elif st.accepted:
+                rules.append(f"state {start}->{st.value}: P lead {st.lead:.2f} >= lambda {self.lam}")
+            s = st.value
+            if self.phase == 2 and s < n:
+                rules.append(f"slowing down is state N = {n}: state {s}->{n}")
+                s = n
+            if s < self.s_goal:
+                clamp_state = s
+                rules.append(f"pouring: omega = M(F3, s={s})")
+            else:
+                if s < n:
+                    rules.append(f"s={s} >= s_goal={self.s_goal}: states {s}..{n - 1} skipped, s -> N")
+                s = clamp_state = n
+                rules.append(f"omega = M(F3, N={n})")
+            self.state = s
+            target = omega_model
+            if not math.isfinite(omega_model):
+                lo, hi = lim.omega_range(clamp_state)
+                target = nearest_to_zero(lo, hi)
+                rules.append("F3 output not finite: slowest omega the state allows")
+        lo, hi = lim.omega_range(clamp_state)
+        smooth = lim.smooth(self.omega, target, self.dt)
+        if smooth != target:
+            rules.append(f"omega' smoothed to {smooth:+.4f} (alpha_max {lim.alpha_max:.2f} rad/s^2)")
+        omega = clamp(smooth, lo, hi)
+        if omega != smooth:
+            rules.append(f"omega clamped to [{lo:.4f}, {hi:.4f}] of state {clamp_state}")
+        theta = self._move(omega, rules)
+        self.omega = omega
+        return Decision(step, t, float(omega), float(theta), self.phase, self.state, omega_model,
+                        phase_probs=_as_list(phase_probs), state_probs=_as_list(state_probs),
+                        phase_candidate=pt.candidate, state_candidate=None if st is None else st.candidate,
+                        rules=rules)
+
+
+class BcController:
+    """The behaviour-cloning baseline, end to end: BC(o_t) is the tilt the operator would have
+    ``horizon_s`` from now; the robot heads there, omega = (BC(o_t) - theta) / horizon_s
+    (horizon 0: straight there in one step). Held only to the robot's absolute limits (the
+    demonstrations' overall omega range, theta in [0, theta_max]), not to EHIL's per-state or
+    per-phase constraints, which BC has no notion of."""
+
+    method = "bc"
+
+    def __init__(self, limits: SafetyLimits, fps: int = FPS, horizon_s: float = 0.0):
+        self.limits = limits
+        self.dt = 1.0 / fps
+        self.horizon_s = max(float(horizon_s), self.dt)
+        lows, highs = zip(*limits.omega_bounds.values())
+        self.omega_range = (min(lows), max(highs))
+        self.reset()
+
+    def reset(self, theta0: float = 0.0, **_ignored) -> None:
+        """BC has no goal input: a goal volume or s_goal is ignored (its pours always fill up)."""
+        self.theta = clamp(float(theta0), 0.0, self.limits.theta_max)
+        self.step_count = 0
+        self.phase = self.state = None
+
+    def hold(self, reason: str) -> Decision:
+        self.step_count += 1
+        return Decision(self.step_count, self.step_count * self.dt, 0.0, self.theta, None, None, float("nan"),
+                        rules=[f"hold: {reason}"], held=True)
+
+    def decide(self, theta_model: float) -> Decision:
+        self.step_count += 1
+        rules = []
+        theta_model = float(theta_model)
+        if not math.isfinite(theta_model):
+            return self._held_after(rules, theta_model)
+        want = clamp(theta_model, 0.0, self.limits.theta_max)
+        omega_model = (want - self.theta) / self.horizon_s
+        omega = clamp(omega_model, *self.omega_range)
+        if omega != omega_model:
+            rules.append(f"omega clamped to the demonstrations' range [{self.omega_range[0]:.3f}, "
+                         f"{self.omega_range[1]:.3f}]")
+        self.theta = clamp(self.theta + omega * self.dt, 0.0, self.limits.theta_max)
+        rules.insert(0, "theta = BC(o_t)")
+        return Decision(self.step_count, self.step_count * self.dt, float(omega), float(self.theta), None, None,
+                        float(omega_model), theta_model=theta_model, rules=rules)
+
+    def _held_after(self, rules, theta_model) -> Decision:
+        return Decision(self.step_count, self.step_count * self.dt, 0.0, self.theta, None, None, float("nan"),
+                        theta_model=theta_model, rules=["BC output not finite: hold"], held=True)
+
+
+def _as_list(p):
+    if p is None:
+        return None
+    return [float(x) for x in np.asarray(p, dtype=np.float64).ravel()]

@@ -1,0 +1,343 @@
+"""Closed-loop evaluation in the pouring world, from camera frames only (paper Section III).
+
+Suites: ``success`` (seen scenes 17-20 and unseen 21-24, EHIL and BC on the same trials),
+``adaptability`` (Table IV: a target not empty at the start, C1-C4; drink or ice added during
+the pour, C5-C8), ``manipulability`` (Table V: a goal volume by s_goal; BC, which has no goal
+input, is run on the same trials to show what it does) and ``lambda`` (EHIL's success against
+lambda). Every rate comes with its number of trials and a 95 % Wilson interval.
+
+The world renders at the recordings' resolution and the runtime resizes as ingest does, so
+the networks see what they were trained on; only the video compression is skipped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ehil.sim.world import SPILL_CAUSES, Addition, PouringWorld, ResetOptions
+
+FAILURE_KINDS = (*SPILL_CAUSES, "underfill")
+
+
+@dataclass(frozen=True)
+class Trial:
+    suite: str
+    case: str
+    scene: int
+    seed: int
+    method: str
+    lam: float | None = None  # None: the bundle's lambda
+    initial_fill_ml: float = 0.0
+    additions: tuple = ()  # Addition
+    goal_ml: float | None = None
+    video: bool = False
+
+    @property
+    def trial_id(self) -> str:
+        lam = "" if self.lam is None else f"_lam{self.lam:g}"
+        return f"{self.suite}_{self.case}_s{self.scene:02d}_{self.seed}_{self.method}{lam}"
+
+    def options(self) -> ResetOptions:
+        return ResetOptions(initial_fill_ml=self.initial_fill_ml, additions=tuple(self.additions), goal_ml=self.goal_ml)
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a rate (sensible at 0/n and n/n, unlike the normal one)."""
+    if n == 0:
+        return (float("nan"), float("nan"))
+    p = successes / n
+    d = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / d
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+SUITES = ("success", "adaptability", "manipulability", "lambda")
+
+
+def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> list[Trial]:
+    """The trials of the configured suites (``ev``: the ``evaluate`` config block), for ``methods``."""
+    from ehil.sim.scenes import get_scene
+
+    base = int(ev.seed)
+    seed = lambda scene, i: base + 100 * int(scene) + i  # noqa: E731 - the same trial for every method
+    trials: list[Trial] = []
+    video_left: dict = {}
+
+    def add(t: Trial):
+        if t.suite not in suites or t.method not in methods:
+            return
+        key = (t.suite, t.method)
+        video_left.setdefault(key, int(ev.videos_per_suite))
+        if video_left[key] > 0:
+            video_left[key] -= 1
+            t = Trial(**{**asdict(t), "additions": t.additions, "video": True})
+        trials.append(t)
+
+    s = ev.success
+    for case, scenes in (("seen", s.seen_scenes), ("unseen", s.unseen_scenes)):
+        for scene in scenes:
+            for i in range(int(s.trials_per_scene)):
+                for method in ("ehil", "bc"):
+                    add(Trial("success", case, int(scene), seed(scene, i), method))
+    a = ev.adaptability
+    for c in a.cases:
+        case = str(c.case)
+        cap = get_scene(int(c.scene)).container.capacity * 1e6
+        k = cap / n_states
+        for i in range(int(a.trials_per_case)):
+            if "initial_state" in c:  # Situation A: start in the middle of state k
+                add(Trial("adaptability", str(case), int(c.scene), seed(c.scene, 50 + i), "ehil",
+                          initial_fill_ml=(int(c.initial_state) - 0.5) * k))
+            else:  # Situation B: at state k1 someone adds what lifts the level to state k2
+                at = (int(c.k1) - 1 + 0.5) * k
+                add(Trial("adaptability", str(case), int(c.scene), seed(c.scene, 50 + i), "ehil",
+                          additions=(Addition(0.0, (int(c.k2) - int(c.k1)) * k, str(c.kind), 1.0, at),)))
+    m = ev.manipulability
+    for c in m.cases:
+        for i in range(int(m.trials_per_case)):
+            for method in ("ehil", "bc"):
+                add(Trial("manipulability", f"{int(c.scene)}@{float(c.goal_ml):g}ml", int(c.scene),
+                          seed(c.scene, 70 + i), method, goal_ml=float(c.goal_ml)))
+    la = ev.lambda_ablation
+    for lam in la.lambdas:
+        for scene in la.scenes:
+            for i in range(int(la.trials_per_scene)):
+                add(Trial("lambda", f"{float(lam):g}", int(scene), seed(scene, i), "ehil", lam=float(lam)))
+    return trials
+
+
+@dataclass
+class TrialResult:
+    record: dict
+    trace: pd.DataFrame = field(repr=False)
+    frames: list | None = field(default=None, repr=False)
+
+
+def run_trial(runtime, trial: Trial, physics=None, resolution=(320, 240), keep_frames: bool = False) -> TrialResult:
+    """One closed-loop pour: the world renders a frame, the runtime decides, the robot moves to
+    the commanded tilt, until the world says the pour is over (or its time limit)."""
+    world = PouringWorld(physics, resolution)
+    obs = world.reset(trial.scene, trial.seed, trial.options())
+    cap_ml = world.target.capacity * 1e6
+    if trial.lam is not None and runtime.method == "ehil":
+        runtime.controller.lam = float(trial.lam)
+    runtime.reset(goal_ml=trial.goal_ml, capacity_ml=cap_ml)
+    rows, frames = [], []
+    while not obs.done:
+        d = runtime.step(obs.frame)
+        if keep_frames:
+            frames.append(obs.frame)
+        truth = obs.truth
+        row = {"step": d.step, "t": d.t, "phase": d.phase, "state": d.state, "omega": d.omega, "theta": d.theta,
+               "omega_model": d.omega_model, "theta_model": d.theta_model, "phase_candidate": d.phase_candidate,
+               "state_candidate": d.state_candidate, "held": d.held, "rules": "; ".join(d.rules),
+               "true_target_ml": truth.target_ml, "true_outflow_ml_s": truth.outflow_ml_s,
+               "true_spilled_ml": truth.spilled_ml}
+        for name, probs in (("p_phase", d.phase_probs), ("p_state", d.state_probs)):
+            for i, p in enumerate(probs or ()):
+                row[f"{name}_{i}"] = p
+        rows.append(row)
+        obs = world.step((d.theta - world.theta) / world.dt)  # the robot tracks the commanded tilt
+    out = world.outcome()
+    trace = pd.DataFrame(rows)
+    trace.insert(0, "trial_id", trial.trial_id)
+    states = [int(s) for s in trace.state.dropna().unique()] if runtime.method == "ehil" else []
+    record = {
+        "trial_id": trial.trial_id, "suite": trial.suite, "case": trial.case, "scene": trial.scene,
+        "seed": trial.seed, "method": trial.method,
+        "lambda": runtime.controller.lam if runtime.method == "ehil" else None,
+        "goal_ml": trial.goal_ml, "initial_fill_ml": trial.initial_fill_ml,
+        "added_ml": float(sum(a.volume_ml for a in trial.additions)),
+        "s_goal": getattr(runtime.controller, "s_goal", None) if runtime.method == "ehil" else None,
+        "success": bool(out["success"]), "final_ml": out["final_ml"], "capacity_ml": out["capacity_ml"],
+        "fill_fraction": out["fill_fraction"], "spilled_ml": out["spilled_ml"],
+        "failure_causes": ",".join(out["failure_causes"]), "duration_s": float(world.t), "steps": len(trace),
+        "held_steps": int(trace.held.sum()) if len(trace) else 0,
+        "states_visited": " ".join(str(s) for s in states),
+        **{f"spilled_{c}_ml": v for c, v in out["spilled_by_cause_ml"].items()},
+    }
+    return TrialResult(record, trace, frames if keep_frames else None)
+
+
+# --- parallel execution ---------------------------------------------------------------------
+_WORKER: dict = {}
+
+
+def _init_worker(bundle_dir: str, physics, resolution) -> None:
+    import torch
+
+    from ehil.deploy.bundle import load_bundle
+    from ehil.deploy.runtime import Runtime
+
+    torch.set_num_threads(1)  # one trial per core
+    bundle = load_bundle(bundle_dir)
+    _WORKER.update(runtimes={m: Runtime(bundle, m) for m in bundle.manifest["methods"]}, physics=physics,
+                   resolution=resolution,
+                   lam=float(bundle.manifest["lambda"]))
+
+
+def _run_one(args):
+    trial, video_dir = args
+    rt = _WORKER["runtimes"][trial.method]
+    if rt.method == "ehil":
+        rt.controller.lam = _WORKER["lam"]
+    res = run_trial(rt, trial, _WORKER["physics"], _WORKER["resolution"], keep_frames=trial.video and video_dir)
+    if res.frames:
+        path = Path(video_dir) / f"{trial.trial_id}.mp4"
+        write_trial_video(res.frames, res.trace, res.record, path)
+        res.record["video"] = str(path)
+    return res.record, res.trace
+
+
+def run_trials(bundle_dir, trials: list[Trial], physics=None, resolution=(320, 240), workers: int = 2,
+               video_dir=None, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """All trials, in parallel on ``workers`` processes, with a progress bar. Returns the per-trial
+    records and the per-step traces (every decision, with its probabilities and rules)."""
+    from multiprocessing import get_context
+
+    from tqdm import tqdm
+
+    if video_dir:
+        Path(video_dir).mkdir(parents=True, exist_ok=True)
+    jobs = [(t, str(video_dir) if video_dir else None) for t in trials]
+    records, traces = [], []
+    bar = tqdm(total=len(jobs), desc="closed-loop trials", unit="trial", disable=not progress)
+    init = (str(bundle_dir), physics, tuple(resolution))
+    if workers <= 1:
+        _init_worker(*init)
+        results = map(_run_one, jobs)
+        for rec, tr in results:
+            records.append(rec)
+            traces.append(tr)
+            bar.update()
+    else:
+        with get_context("spawn").Pool(workers, initializer=_init_worker, initargs=init) as pool:
+            for rec, tr in pool.imap(_run_one, jobs):
+                records.append(rec)
+                traces.append(tr)
+                bar.set_postfix_str(f"{rec['trial_id'][:28]} {'ok' if rec['success'] else 'fail'}")
+                bar.update()
+    bar.close()
+    return pd.DataFrame(records), pd.concat(traces, ignore_index=True) if traces else pd.DataFrame()
+
+
+# --- summaries ---------------------------------------------------------------------------------
+def rate(df: pd.DataFrame) -> dict:
+    n, k = len(df), int(df.success.sum()) if len(df) else 0
+    lo, hi = wilson(k, n)
+    return {"successes": k, "trials": n, "rate": k / n if n else float("nan"), "ci95": [lo, hi]}
+
+
+def failure_counts(df: pd.DataFrame) -> dict:
+    causes = [c for s in df.failure_causes.fillna("") for c in s.split(",") if c]
+    return {k: causes.count(k) for k in FAILURE_KINDS}
+
+
+def summarise(records: pd.DataFrame) -> dict:
+    out: dict = {}
+    by = lambda suite: records[records.suite == suite]  # noqa: E731
+    s = by("success")
+    if len(s):
+        out["success"] = {m: {"seen": rate(g[g.case == "seen"]), "unseen": rate(g[g.case == "unseen"]),
+                              "overall": rate(g), "failures": failure_counts(g),
+                              "per_scene": {str(sc): rate(h) for sc, h in g.groupby("scene")}}
+                          for m, g in s.groupby("method")}
+    a = by("adaptability")
+    if len(a):
+        out["adaptability"] = {c: {**rate(g), "scene": int(g.scene.iloc[0]), "failures": failure_counts(g),
+                                   "mean_fill": float(g.fill_fraction.mean())} for c, g in a.groupby("case")}
+    m = by("manipulability")
+    if len(m):
+        out["manipulability"] = {
+            meth: {c: {**rate(h), "goal_ml": float(h.goal_ml.iloc[0]), "mean_final_ml": float(h.final_ml.mean()),
+                       "mean_abs_error_ml": float((h.final_ml - h.goal_ml).abs().mean()),
+                       "failures": failure_counts(h)} for c, h in g.groupby("case")}
+            for meth, g in m.groupby("method")}
+        for meth, g in m.groupby("method"):
+            out["manipulability"][meth]["overall"] = rate(g)
+    la = by("lambda")
+    if len(la):
+        out["lambda_ablation"] = {c: rate(g) for c, g in la.groupby("case")}
+    out["trials"] = int(len(records))
+    return out
+
+
+def summary_table(records: pd.DataFrame) -> pd.DataFrame:
+    """One row per suite/case/method with the rate, the trials and the interval (DVC plot, README)."""
+    rows = []
+    for (suite, case, method), g in records.groupby(["suite", "case", "method"]):
+        r = rate(g)
+        rows.append({"suite": suite, "case": case, "method": method, "successes": r["successes"],
+                     "trials": r["trials"], "rate": r["rate"], "ci95_low": r["ci95"][0], "ci95_high": r["ci95"][1]})
+    return pd.DataFrame(rows)
+
+
+def plot_success(records: pd.DataFrame, out: Path) -> Path:
+    """Success rates with 95 % intervals: EHIL against BC per scene group, and the other suites."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    table = summary_table(records)
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6), gridspec_kw={"width_ratios": [1, 2, 1.4]})
+    colors = {"ehil": "#1f77b4", "bc": "#d62728"}
+    for ax, suites in zip(axes, (["success"], ["adaptability", "manipulability"], ["lambda"])):
+        t = table[table.suite.isin(suites)]
+        labels = list(dict.fromkeys(f"{r.case}" if r.suite != "manipulability" else f"{r.case}"
+                                    for r in t.itertuples()))
+        x = {c: i for i, c in enumerate(labels)}
+        for j, (method, g) in enumerate(t.groupby("method")):
+            xs = np.array([x[c] for c in g.case]) + (j - 0.5) * 0.35 * (t.method.nunique() > 1)
+            err = np.vstack([g.rate - g.ci95_low, g.ci95_high - g.rate])
+            ax.bar(xs, g.rate, 0.35, yerr=err, capsize=3, color=colors.get(method, "grey"), label=method, alpha=0.85)
+            for xi, r in zip(xs, g.itertuples()):
+                ax.text(xi, 0.02, f"{r.successes}/{r.trials}", ha="center", fontsize=6, rotation=90, color="white")
+        ax.set_xticks(range(len(labels)), labels, rotation=45, ha="right", fontsize=7)
+        ax.set_ylim(0, 1.05)
+        ax.set_title(" + ".join(suites) if suites != ["lambda"] else "EHIL success vs lambda", fontsize=9)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("success rate (95 % CI)")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    return out
+
+
+def write_trial_video(frames, trace: pd.DataFrame, record: dict, path: Path, scale: int = 2) -> Path:
+    """The trial as the camera saw it, with the decision of each step: phase, state, omega,
+    theta, the true fill, and the rule that fired."""
+    import cv2
+
+    from ehil.data.inspect import PHASE_COLORS
+    from ehil.data.label import PHASE_NAMES
+
+    h, w = frames[0].shape[:2]
+    size = (w * scale, h * scale + 46)
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 25, size)
+    if not writer.isOpened():
+        raise RuntimeError(f"{path}: OpenCV cannot write an mp4v video here")
+    cap = record["capacity_ml"]
+    for frame, row in zip(frames, trace.itertuples()):
+        img = cv2.resize(frame, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
+        band = np.full((46, w * scale, 3), 255, np.uint8)
+        if row.phase is not None and not (isinstance(row.phase, float) and math.isnan(row.phase)):
+            c = int(row.phase)
+            cv2.rectangle(band, (0, 0), (8, 45), PHASE_COLORS[c][::-1], -1)
+            line1 = f"{record['method']} t={row.t:5.2f}s c={c} {PHASE_NAMES[c]} s={int(row.state)}"
+        else:
+            line1 = f"{record['method']} t={row.t:5.2f}s"
+        line2 = f"w={math.degrees(row.omega):+.1f}deg/s th={math.degrees(row.theta):.1f}deg fill {100 * row.true_target_ml / cap:.0f}%"
+        line3 = (row.rules or "")[: 8 * scale * w // 50]
+        for i, text in enumerate((line1, line2, line3)):
+            cv2.putText(band, text, (12, 13 + 14 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
+        writer.write(np.concatenate([img, band], axis=0))
+    writer.release()
+    return path
