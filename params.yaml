@@ -106,4 +106,30 @@ evaluate:
     lambdas: [0.0, 0.1, 0.2, 0.3, 0.4]
     scenes: [21, 22, 23, 24]
     trials_per_scene: 2
+explain:
+  out_dir: data/explain
+  min_run: 3
+  max_jump: 3
+  roi: [0.4, 0.3, 0.92, 1.0]
+  prediction:
+    seed: 70000
+    repeats: 1
+    tasks:
+    - {scene: 16}
+    - {scene: 17, initial_fill_fraction: 0.3}
+    - {scene: 18}
+    - {scene: 19}
+    - {scene: 20}
+    - {scene: 25}
+    - {scene: 26}
+    - {scene: 27}
+    - {scene: 28}
+    - scene: 29
+      perturbations: [camera_shift]
+  perturbations:
+    scene: 20
+    seed: 71000
+    cases: [stirring_stick_milk, hand, plate, occluder]
+    frames: 3
+  traces: {graphs: 6}
 profile: default

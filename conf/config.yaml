@@ -12,6 +12,7 @@ defaults:
   - method: ehil
   - deploy: default
   - evaluate: default
+  - explain: default
   - profile: default
 
 seed: 0

@@ -14,7 +14,7 @@ from ehil.config import compose
 from conftest import ROOT
 
 STAGES = ("episodes", "ingest", "label", "train_phase", "train_state", "train_action", "train_bc", "evaluate_offline",
-          "tune_lambda", "evaluate_online", "export")
+          "tune_lambda", "evaluate_online", "export", "explain")
 
 
 @pytest.fixture(scope="module")
@@ -77,6 +77,40 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert bundle.manifest["lambda"] == tuning["lambda"]
     assert bundle.manifest["metrics"]["online"]["success"]["ehil"]["overall"]["trials"] == 2
     assert yaml.safe_load((proj / "metrics/export.json").read_text())["matches_evaluated_bundle"] is True
+
+
+def test_repro_explains_predictions_perturbations_and_failures(repro):
+    import pandas as pd
+
+    proj, _, _, _ = repro
+    explain = yaml.safe_load((proj / "metrics/explain.json").read_text())
+    pred = explain["prediction"]
+    assert pred["predictions"] == 2 and 0 <= pred["correct"] <= 2  # smoke: scenes 18 and 21 (camera shifted)
+    table = pd.read_csv(proj / "data/explain/prediction.csv")
+    assert set(table.columns) >= {"predicted_success", "actual_success", "correct", "criteria"}
+    assert (table.correct == (table.predicted_success == table.actual_success)).all()
+    assert set(explain["perturbations"]) == {"hand", "occluder", "baseline"}
+    assert 0.0 <= explain["perturbations"]["occluder"]["state_changed_frac"] <= 1.0
+    assert (proj / "data/explain/perturbations/gradcam_occluder.png").is_file()
+    failed = pd.read_csv(proj / "data/online/trials.csv").query("method == 'ehil' and not success")
+    assert explain["failure_traces"]["failed_trials"] == len(failed)
+    for trial_id in failed.trial_id:
+        doc = yaml.safe_load((proj / "data/explain/traces" / f"{trial_id}.json").read_text())
+        assert doc["explanation"] and doc["graph"]["desired"][0] == 0
+
+
+def test_explain_notebook_walks_through_one_trial(repro, monkeypatch):
+    import nbformat
+    from nbclient import NotebookClient
+
+    proj, env, _, _ = repro
+    nb = nbformat.read(ROOT / "notebooks/explain_trial.ipynb", as_version=4)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", env["MLFLOW_TRACKING_URI"])
+    NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(proj)}}).execute()
+    images = [o for cell in nb.cells for o in cell.get("outputs", []) if "image/png" in o.get("data", {})]
+    assert len(images) >= 2  # the logical graph and the Grad-CAM sheet
+    text = "".join(o.get("text", "") for cell in nb.cells for o in cell.get("outputs", []))
+    assert "EHIL trials of the success suite" in text and "desired" in text
 
 
 def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repro):

@@ -52,3 +52,14 @@ evaluate:
     lambdas: [0.0, 0.3]
     scenes: [21]
     trials_per_scene: 1
+explain:
+  prediction:
+    tasks:
+      - {scene: 18}
+      - {scene: 21, perturbations: [camera_shift]}
+  perturbations:
+    scene: 18
+    cases: [hand, occluder]
+    frames: 1
+  traces:
+    graphs: 2

@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ehil.deploy.constraints import SafetyLimits, clamp, nearest_to_zero
-from ehil.deploy.transition import determine, goal_state
+from ehil.deploy.transition import desired_states, determine, goal_state
 
 FPS = 25
 
@@ -64,6 +64,9 @@ class EhilController:
             if not 1 <= int(s_goal) <= self.n:
                 raise ValueError(f"s_goal = {s_goal} must lie in [1, N] = [1, {self.n}]")
             self.s_goal = int(s_goal)
+        # The task's desired logical graph; a goal below N edits out the last pouring states
+        # (ehil.explain's graph editing is this same call).
+        self.desired = desired_states(self.n, 1, self.s_goal)
         self.phase, self.state = 0, 0
         self.theta = clamp(float(theta0), 0.0, self.limits.theta_max)
         self.omega = 0.0
@@ -126,7 +129,7 @@ class EhilController:
             if self.phase == 2 and s < n:
                 rules.append(f"slowing down is state N = {n}: state {s}->{n}")
                 s = n
-            if s < self.s_goal:
+            if s < n and s in self.desired:  # s < s_goal
                 clamp_state = s
                 rules.append(f"pouring: omega = M(F3, s={s})")
             else:

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ehil.sim.world import SPILL_CAUSES, Addition, PouringWorld, ResetOptions
+from ehil.sim.world import SPILL_CAUSES, Addition, Perturbations, PouringWorld, ResetOptions
 
 FAILURE_KINDS = (*SPILL_CAUSES, "underfill")
 
@@ -35,6 +35,7 @@ class Trial:
     initial_fill_ml: float = 0.0
     additions: tuple = ()  # Addition
     goal_ml: float | None = None
+    perturbations: tuple = ()  # names of Perturbations switched on
     video: bool = False
 
     @property
@@ -43,7 +44,8 @@ class Trial:
         return f"{self.suite}_{self.case}_s{self.scene:02d}_{self.seed}_{self.method}{lam}"
 
     def options(self) -> ResetOptions:
-        return ResetOptions(initial_fill_ml=self.initial_fill_ml, additions=tuple(self.additions), goal_ml=self.goal_ml)
+        return ResetOptions(initial_fill_ml=self.initial_fill_ml, additions=tuple(self.additions), goal_ml=self.goal_ml,
+                            perturbations=Perturbations.from_names(self.perturbations))
 
 
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -76,7 +78,7 @@ def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> lis
         video_left.setdefault(key, int(ev.videos_per_suite))
         if video_left[key] > 0:
             video_left[key] -= 1
-            t = Trial(**{**asdict(t), "additions": t.additions, "video": True})
+            t = Trial(**{**asdict(t), "additions": t.additions, "video": True})  # asdict would turn them to dicts
         trials.append(t)
 
     s = ev.success
@@ -154,6 +156,7 @@ def run_trial(runtime, trial: Trial, physics=None, resolution=(320, 240), keep_f
         "lambda": runtime.controller.lam if runtime.method == "ehil" else None,
         "goal_ml": trial.goal_ml, "initial_fill_ml": trial.initial_fill_ml,
         "added_ml": float(sum(a.volume_ml for a in trial.additions)),
+        "perturbations": " ".join(trial.perturbations),
         "s_goal": getattr(runtime.controller, "s_goal", None) if runtime.method == "ehil" else None,
         "success": bool(out["success"]), "final_ml": out["final_ml"], "capacity_ml": out["capacity_ml"],
         "fill_fraction": out["fill_fraction"], "spilled_ml": out["spilled_ml"],

@@ -1,0 +1,75 @@
+"""DVC stage `explain`: the paper's explainability experiments. Failure prediction from
+demonstrations of new tasks (scored against closed-loop runs), the perturbation scenes with
+Grad-CAM, and a failure trace (logical graph + what went wrong, when) for every failed trial
+of `evaluate_online`."""
+
+import json
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from ehil.config import load_params, to_dict
+from ehil.explain.experiments import perturbation_experiment, prediction_experiment
+from ehil.explain.tracing import failure_trace
+from ehil.sim.world import PhysicsConfig
+from ehil.tracking import digest_files, stage_run
+from ehil.training.stages import paths
+
+
+def main() -> None:
+    cfg = load_params(overrides=sys.argv[1:])
+    p, ex = paths(cfg), cfg.explain
+    out = Path(ex.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    bundle = Path(cfg.deploy.bundle_dir)
+    physics = PhysicsConfig(**to_dict(cfg.world.physics))
+    n = int(cfg.data.label.n_states)
+
+    prediction, table = prediction_experiment(cfg, p["models"], bundle, out / "prediction", physics)
+    table.to_csv(out / "prediction.csv", index=False)
+    perturbation, ptable = perturbation_experiment(cfg, p["models"], bundle, out / "perturbations", physics)
+    ptable.to_csv(out / "perturbations.csv", index=False)
+
+    online = Path(cfg.evaluate.out_dir)
+    records = pd.read_csv(online / "trials.csv")
+    traces = pd.read_parquet(online / "traces.parquet")
+    failed = records[(~records.success) & (records.method == "ehil")]
+    traced = []
+    for i, rec in enumerate(failed.to_dict("records")):
+        doc, graph = failure_trace(rec, traces[traces.trial_id == rec["trial_id"]], n)
+        (out / "traces").mkdir(exist_ok=True)
+        (out / "traces" / f"{rec['trial_id']}.json").write_text(json.dumps(doc, indent=2, default=float) + "\n")
+        if i < int(ex.traces.graphs):
+            graph.render(out / "traces" / f"{rec['trial_id']}.png", f"{rec['trial_id']}: {rec['failure_causes']}")
+        traced.append({"trial_id": rec["trial_id"], "causes": rec["failure_causes"], "skipped": graph.skipped,
+                       "first_line": doc["explanation"][0] if doc["explanation"] else ""})
+    ok = records[records.success & (records.method == "ehil")]
+    if len(ok):  # one successful trial's graph, for comparison
+        rec = ok.iloc[0].to_dict()
+        _, graph = failure_trace(rec, traces[traces.trial_id == rec["trial_id"]], n)
+        graph.render(out / "graph_success_example.png", f"{rec['trial_id']}: success")
+    metrics = {"prediction": prediction, "perturbations": perturbation,
+               "failure_traces": {"failed_trials": len(failed), "with_skipped_states": sum(bool(t["skipped"]) for t in traced)}}
+    Path("metrics").mkdir(exist_ok=True)
+    Path("metrics/explain.json").write_text(json.dumps(metrics, indent=2, default=float) + "\n")
+    models = [p["models"] / k / "model.pt" for k in ("phase", "state", "action")]
+    with stage_run("explain", cfg, data_hash=digest_files([*models, bundle / "manifest.json"])):
+        import mlflow
+
+        mlflow.log_metrics({"prediction_accuracy": prediction["accuracy"], "prediction_correct": prediction["correct"],
+                            "predictions": prediction["predictions"], "failed_trials_traced": len(failed)})
+        for case, r in perturbation.items():
+            if case != "baseline":
+                mlflow.log_metrics({f"perturbation_{case}_state_changed_frac": r["state_changed_frac"],
+                                    f"perturbation_{case}_phase_changed_frac": r["phase_changed_frac"]})
+        for f in sorted(out.rglob("*")):  # the pictures and tables; not the recorded demonstrations
+            if f.suffix in (".png", ".csv", ".json") and "dataset" not in f.parts and "episodes" not in f.parts:
+                mlflow.log_artifact(str(f), str(Path("explain") / f.parent.relative_to(out)))
+        mlflow.log_dict(metrics, "explain_metrics.json")
+    print(f"failure prediction: {prediction['correct']}/{prediction['predictions']} right; "
+          f"{len(failed)} failed EHIL trials traced")
+
+
+if __name__ == "__main__":
+    main()
