@@ -238,3 +238,26 @@ stages:
     metrics:
       - metrics/export.json:
           cache: false
+
+  explain:
+    cmd: python pipelines/explain.py
+    deps:
+      - pipelines/explain.py
+      - src/ehil/explain
+      - src/ehil/deploy
+      - src/ehil/evaluation/online.py
+      - src/ehil/sim
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+      - ${deploy.bundle_dir}
+      - ${evaluate.out_dir}
+    params:
+      - explain
+      - world
+      - data.ingest.resolution
+      - evaluate.world_resolution
+    outs:
+      - ${explain.out_dir}
+    metrics:
+      - metrics/explain.json:
+          cache: false

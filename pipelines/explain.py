@@ -5,6 +5,7 @@ of `evaluate_online`."""
 
 import json
 import sys
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -18,8 +19,12 @@ from ehil.training.stages import paths
 
 
 def main() -> None:
+    import torch
+
+    torch.set_num_threads(1)  # one frame at a time: threads only contend (as in evaluate_online's workers)
     cfg = load_params(overrides=sys.argv[1:])
     p, ex = paths(cfg), cfg.explain
+    t0 = time.perf_counter()
     out = Path(ex.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     bundle = Path(cfg.deploy.bundle_dir)
@@ -28,8 +33,10 @@ def main() -> None:
 
     prediction, table = prediction_experiment(cfg, p["models"], bundle, out / "prediction", physics)
     table.to_csv(out / "prediction.csv", index=False)
+    print(f"failure prediction experiment: {time.perf_counter() - t0:.0f} s")
     perturbation, ptable = perturbation_experiment(cfg, p["models"], bundle, out / "perturbations", physics)
     ptable.to_csv(out / "perturbations.csv", index=False)
+    print(f"perturbation experiment: {time.perf_counter() - t0:.0f} s")
 
     online = Path(cfg.evaluate.out_dir)
     records = pd.read_csv(online / "trials.csv")
@@ -49,6 +56,7 @@ def main() -> None:
         rec = ok.iloc[0].to_dict()
         _, graph = failure_trace(rec, traces[traces.trial_id == rec["trial_id"]], n)
         graph.render(out / "graph_success_example.png", f"{rec['trial_id']}: success")
+    print(f"failure traces: {time.perf_counter() - t0:.0f} s")
     metrics = {"prediction": prediction, "perturbations": perturbation,
                "failure_traces": {"failed_trials": len(failed), "with_skipped_states": sum(bool(t["skipped"]) for t in traced)}}
     Path("metrics").mkdir(exist_ok=True)

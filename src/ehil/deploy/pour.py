@@ -29,6 +29,9 @@ def main(argv=None) -> int:
     ap.add_argument("--trace", type=Path, default=None, help="every decision as CSV")
     args = ap.parse_args(argv)
 
+    import torch
+
+    torch.set_num_threads(1)  # a control loop steps one frame at a time
     from ehil.deploy.bundle import BundleError
     from ehil.deploy.runtime import Runtime
     from ehil.evaluation.online import Trial, run_trial, write_trial_video

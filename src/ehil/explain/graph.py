@@ -157,7 +157,7 @@ class LogicalGraph:
         n = self.n_states
         col = {s: i for i, s in enumerate(range(n + 2))}
         width = max(len(self.nodes), n + 2)
-        fig, ax = plt.subplots(figsize=(1.0 * width + 1.5, 3.6))
+        fig, ax = plt.subplots(figsize=(1.0 * width + 1.5, 3.0))
         phase_of = lambda s: 0 if s == 0 else (1 if s < n else (2 if s == n else 3))  # noqa: E731
         skipped = set(self.skipped)
         for s in range(n + 2):  # the desired graph, in state order
