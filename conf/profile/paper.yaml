@@ -6,6 +6,8 @@ profile: paper
 world:
   resolution: [640, 480]
 data:
+  episodes:
+    trials_per_seen_scene: 4  # the paper's 80 demonstrations
   ingest:
     resolution: [640, 480]
 train:

@@ -6,7 +6,7 @@ lr: 1.0e-3
 lr_schedule: cosine  # or constant (the paper)
 weight_decay: 0.0
 num_workers: 0
-frame_stride: 2  # train on every 2nd frame: neighbouring frames of a pour are nearly the same picture
+frame_stride: 4  # train on every 4th frame: neighbouring frames of a pour are nearly the same picture
 augment:  # the world's per-episode nuisances: lighting level and tint, camera pose
   brightness: 0.2
   contrast: 0.2

@@ -17,6 +17,7 @@ import pandas as pd
 
 from ehil.data.ingest import GT_PREFIX, load_frames
 from ehil.data.label import PHASE_NAMES
+from ehil.plotting import pyplot, save_figure
 
 PHASE_COLORS = ((200, 200, 200), (60, 170, 255), (255, 190, 60), (120, 220, 120))  # RGB
 
@@ -104,10 +105,7 @@ def _capacity(dataset_dir, episode_id: str) -> float | None:
 
 def plot_label_timelines(dataset_dir, labels: pd.DataFrame, episodes: pd.DataFrame, out, n: int = 4) -> Path:
     """Phase, state, tilt, omega and fill over time for a few episodes (one figure, PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     index = pd.read_parquet(Path(dataset_dir) / "index.parquet")
     chosen = []
@@ -133,12 +131,7 @@ def plot_label_timelines(dataset_dir, labels: pd.DataFrame, episodes: pd.DataFra
         if ax is axes[0, 0]:
             ax.legend(loc="upper left", fontsize=7)
             ax2.legend(loc="lower right", fontsize=7)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def main(argv=None) -> int:

@@ -20,6 +20,7 @@ import torch
 
 from ehil.deploy.constraints import SafetyLimits
 from ehil.deploy.controller import EhilController
+from ehil.plotting import pyplot, save_figure
 
 
 def replay_probabilities(dataset_dir, labels_dir, models_dir, splits) -> pd.DataFrame:
@@ -107,10 +108,7 @@ def tune_lambda(replayed: pd.DataFrame, limits: SafetyLimits, grid) -> tuple[dic
 
 def plot_traces(replayed: pd.DataFrame, limits: SafetyLimits, grid, episodes, out: Path) -> Path:
     """The paper's Fig. 8: F2's raw argmax, the labels, and B(.)'s state for each lambda."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     episodes = list(episodes)
     fig, axes = plt.subplots(len(episodes), 1, figsize=(10, 2.8 * len(episodes)), squeeze=False)
@@ -128,8 +126,4 @@ def plot_traces(replayed: pd.DataFrame, limits: SafetyLimits, grid, episodes, ou
         ax.set_ylabel("state s")
         ax.legend(fontsize=6, ncol=6, loc="lower right")
     axes[-1, 0].set_xlabel("t (s)")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)

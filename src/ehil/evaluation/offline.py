@@ -13,6 +13,7 @@ import torch
 from ehil.data.ingest import load_frames
 from ehil.data.label import PHASE_NAMES
 from ehil.models import io
+from ehil.plotting import pyplot, save_figure
 from ehil.training.data import add_tilt_ahead, to_tensor
 
 
@@ -39,10 +40,7 @@ def confusion(actual, predicted, n: int) -> np.ndarray:
 
 
 def plot_confusion(m: np.ndarray, labels, title: str, out: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     norm = m / np.maximum(m.sum(1, keepdims=True), 1)
     fig, ax = plt.subplots(figsize=(0.55 * len(labels) + 2.5, 0.5 * len(labels) + 2))
@@ -57,11 +55,7 @@ def plot_confusion(m: np.ndarray, labels, title: str, out: Path) -> Path:
     ax.set_xlabel("predicted")
     ax.set_ylabel("actual")
     ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("ehil", "bc")) -> dict:

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ehil.plotting import pyplot, save_figure
 from ehil.sim.world import SPILL_CAUSES, Addition, Perturbations, PouringWorld, ResetOptions
 
 FAILURE_KINDS = (*SPILL_CAUSES, "underfill")
@@ -283,10 +284,7 @@ def summary_table(records: pd.DataFrame) -> pd.DataFrame:
 
 def plot_success(records: pd.DataFrame, out: Path) -> Path:
     """Success rates with 95 % intervals: EHIL against BC per scene group, and the other suites."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     table = summary_table(records)
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6), gridspec_kw={"width_ratios": [1, 2, 1.4]})
@@ -307,11 +305,7 @@ def plot_success(records: pd.DataFrame, out: Path) -> Path:
         ax.set_title(" + ".join(suites) if suites != ["lambda"] else "EHIL success vs lambda", fontsize=9)
         ax.legend(fontsize=7)
     axes[0].set_ylabel("success rate (95 % CI)")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def write_trial_video(frames, trace: pd.DataFrame, record: dict, path: Path, scale: int = 2) -> Path:

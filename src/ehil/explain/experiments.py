@@ -22,6 +22,7 @@ import pandas as pd
 
 from ehil.explain.graph import LogicalGraph
 from ehil.explain.prediction import predict_success
+from ehil.plotting import pyplot, save_figure
 
 
 def record_task_demonstrations(tasks, repeats: int, seed: int, out_dir: Path, world_resolution, ingest_resolution,
@@ -113,10 +114,7 @@ def prediction_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path
 def plot_prediction_sheet(graphs: dict, table: pd.DataFrame, n_states: int, out: Path) -> Path:
     """Per task: the labels, F2's per-frame state and F1's phase (as the paper's Fig. 12), with
     the prediction and what happened closed loop."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     ids = list(graphs)
     cols = 2
@@ -140,11 +138,7 @@ def plot_prediction_sheet(graphs: dict, table: pd.DataFrame, n_states: int, out:
     for ax in axes.ravel()[len(ids):]:
         ax.axis("off")
     axes[0, 0].legend(fontsize=6, ncol=4)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def perturbation_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path, physics) -> tuple[dict, pd.DataFrame]:

@@ -19,6 +19,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from ehil.plotting import pyplot, save_figure
+
 
 MIN_CELLS = 6
 
@@ -106,10 +108,7 @@ def roi_view(frame_rgb: np.ndarray, cam: np.ndarray, roi, gain: float = 1.3, bia
 def explain_frames(phase_net, state_net, frames_rgb: np.ndarray, titles, out: Path, roi, phase_names,
                    n_states: int) -> Path:
     """A sheet: per frame, F1's and F2's Grad-CAM on the whole frame and on the region of interest."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from ehil.training.data import to_tensor
 
@@ -126,9 +125,4 @@ def explain_frames(phase_net, state_net, frames_rgb: np.ndarray, titles, out: Pa
             axes[r, 2 * k + 1].set_title("region of interest", fontsize=7)
     for ax in axes.ravel():
         ax.axis("off")
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)

@@ -19,6 +19,7 @@ import pandas as pd
 
 from ehil.data.label import PHASE_NAMES
 from ehil.deploy.transition import desired_states
+from ehil.plotting import pyplot, save_figure
 
 LOW_PROBABILITY = 0.6  # a node whose state the model gave less than this on average is uncertain
 
@@ -146,10 +147,7 @@ class LogicalGraph:
         """Desired graph (top row) and the pour's graph (bottom row): nodes coloured by phase with
         their entry time and mean probability; skipped desired states crossed out in red,
         uncertain nodes and low-probability transitions in orange, state-skipping arrows in red."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        plt = pyplot()
         from matplotlib.patches import Circle, FancyArrowPatch
 
         from ehil.data.inspect import PHASE_COLORS
@@ -199,9 +197,4 @@ class LogicalGraph:
         legend = (f"skipped: {self.skipped or 'none'}   unexpected: {self.unexpected or 'none'}   "
                   f"red arrow: skips desired states; orange: P < {LOW_PROBABILITY}")
         ax.set_title((title or self.source) + "\n" + legend, fontsize=8)
-        fig.tight_layout()
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        return path
+        return save_figure(fig, path, 100)

@@ -8,16 +8,14 @@ import sys
 from pathlib import Path
 
 from ehil.config import load_params
+from ehil.plotting import pyplot, save_figure
 from ehil.tracking import stage_run
 from ehil.training.stages import STAGES, is_rank_zero
 from ehil.training.stages import data_hash as stages_data_hash
 
 
 def plot_curves(run_id: str, out: Path) -> Path | None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     import mlflow
 
     client = mlflow.MlflowClient()
@@ -33,10 +31,7 @@ def plot_curves(run_id: str, out: Path) -> Path | None:
         ax.set_xlabel("epoch")
         ax.set_title(title)
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def run_stage(name: str, argv=None) -> dict:
