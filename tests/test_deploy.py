@@ -108,6 +108,8 @@ def test_goal_state_stops_pouring_by_state_ns_constraint():
     d = ctl.decide([0, 1, 0, 0], np.eye(N + 2)[5], 0.05)  # s = 5 >= s_goal: M(F3, N)
     assert d.state == N and d.omega == -0.02
     assert any("skipped" in r for r in d.rules)
+    ctl.reset()  # the next task without a goal fills up again
+    assert ctl.s_goal == N and ctl.desired == desired_states(N)
 
 
 def test_theta_never_jumps_into_a_new_phases_range():

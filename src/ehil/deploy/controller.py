@@ -50,20 +50,21 @@ class EhilController:
         self.n = limits.n_states
         self.lam = float(lam)
         self.dt = 1.0 / fps
-        self.s_goal = self.n if s_goal is None else int(s_goal)
+        self.default_goal = self.n if s_goal is None else int(s_goal)
         self.reset()
 
     def reset(self, theta0: float = 0.0, s_goal: int | None = None, goal_ml: float | None = None,
               capacity_ml: float | None = None) -> None:
-        """A new task from tilt ``theta0``; the goal as s_goal, or as a volume of a container."""
+        """A new task from tilt ``theta0``; the goal as s_goal, or as a volume of a container;
+        neither: the controller's default goal (N, fill up, unless the constructor said otherwise)."""
         if goal_ml is not None:
             if capacity_ml is None:
                 raise ValueError("a goal volume needs the container's capacity")
             s_goal = goal_state(goal_ml, capacity_ml, self.n)
-        if s_goal is not None:
-            if not 1 <= int(s_goal) <= self.n:
-                raise ValueError(f"s_goal = {s_goal} must lie in [1, N] = [1, {self.n}]")
-            self.s_goal = int(s_goal)
+        s_goal = self.default_goal if s_goal is None else int(s_goal)
+        if not 1 <= s_goal <= self.n:
+            raise ValueError(f"s_goal = {s_goal} must lie in [1, N] = [1, {self.n}]")
+        self.s_goal = s_goal
         # The task's desired logical graph; a goal below N edits out the last pouring states
         # (ehil.explain's graph editing is this same call).
         self.desired = desired_states(self.n, 1, self.s_goal)

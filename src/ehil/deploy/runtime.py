@@ -80,8 +80,7 @@ class Runtime:
     def reset(self, theta0: float = 0.0, goal_ml: float | None = None, capacity_ml: float | None = None,
               s_goal: int | None = None) -> None:
         if self.method == "ehil":
-            self.controller.reset(theta0, s_goal=s_goal if s_goal is not None else self.limits.n_states,
-                                  goal_ml=goal_ml, capacity_ml=capacity_ml)
+            self.controller.reset(theta0, s_goal=s_goal, goal_ml=goal_ml, capacity_ml=capacity_ml)
         else:
             self.controller.reset(theta0)
 
