@@ -6,14 +6,10 @@ code as the `export` stage, so what is evaluated is what is shipped."""
 import json
 import re
 import sys
-import tempfile
 from pathlib import Path
 
-from ehil.config import load_params, to_dict
-from ehil.deploy.bundle import read_manifest, write_bundle
-from ehil.deploy.constraints import limits_from_labels
-from ehil.evaluation.online import plan_trials, plot_success, run_trials, summarise, summary_table
-from ehil.sim.world import PhysicsConfig
+from ehil.config import load_params
+from ehil.evaluation.online import evaluate_models, plan_trials, plot_success, summarise, summary_table
 from ehil.tracking import digest_files, flatten, stage_run
 from ehil.training.stages import paths
 
@@ -22,15 +18,10 @@ def main() -> None:
     cfg = load_params(overrides=sys.argv[1:])
     p, ev = paths(cfg), cfg.evaluate
     lam = json.loads(Path("metrics/tune_lambda.json").read_text())["lambda"]
-    limits = limits_from_labels(p["labels"], cfg.deploy.alpha_quantile)
     out = Path(ev.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     trials = plan_trials(ev, int(cfg.data.label.n_states))
-    physics = PhysicsConfig(**to_dict(cfg.world.physics))
-    with tempfile.TemporaryDirectory() as tmp:
-        write_bundle(tmp, p["models"], limits, lam, cfg.data.ingest.resolution, int(cfg.data.ingest.fps))
-        files = read_manifest(tmp)["files"]
-        records, traces = run_trials(tmp, trials, physics, ev.world_resolution, int(ev.workers), out / "videos")
+    records, traces, files = evaluate_models(cfg, p["models"], p["labels"], lam, trials, video_dir=out / "videos")
     records.to_csv(out / "trials.csv", index=False)
     traces.to_parquet(out / "traces.parquet", index=False)
     summary = {**summarise(records), "lambda": lam, "bundle_files_sha256": files}

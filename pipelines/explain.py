@@ -42,9 +42,10 @@ def main() -> None:
     records = pd.read_csv(online / "trials.csv")
     traces = pd.read_parquet(online / "traces.parquet")
     failed = records[(~records.success) & (records.method == "ehil")]
+    by_trial = dict(tuple(traces.groupby("trial_id", sort=False)))  # one pass, not a scan per trial
     traced = []
     for i, rec in enumerate(failed.to_dict("records")):
-        doc, graph = failure_trace(rec, traces[traces.trial_id == rec["trial_id"]], n)
+        doc, graph = failure_trace(rec, by_trial[rec["trial_id"]], n)
         (out / "traces").mkdir(exist_ok=True)
         (out / "traces" / f"{rec['trial_id']}.json").write_text(json.dumps(doc, indent=2, default=float) + "\n")
         if i < int(ex.traces.graphs):
@@ -54,7 +55,7 @@ def main() -> None:
     ok = records[records.success & (records.method == "ehil")]
     if len(ok):  # one successful trial's graph, for comparison
         rec = ok.iloc[0].to_dict()
-        _, graph = failure_trace(rec, traces[traces.trial_id == rec["trial_id"]], n)
+        _, graph = failure_trace(rec, by_trial[rec["trial_id"]], n)
         graph.render(out / "graph_success_example.png", f"{rec['trial_id']}: success")
     print(f"failure traces: {time.perf_counter() - t0:.0f} s")
     metrics = {"prediction": prediction, "perturbations": perturbation,

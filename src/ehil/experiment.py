@@ -24,22 +24,11 @@ HIERARCHIES = {"ehil": ("train_phase", "train_state", "train_action"), "bc": ("t
 
 def closed_loop(cfg: DictConfig, method: str, p: dict, out_dir: Path) -> dict:
     """The method's closed-loop success in the world, through an exported bundle."""
-    import tempfile
+    from ehil.evaluation.online import evaluate_models, plan_trials, summarise
 
-    from ehil.config import to_dict
-    from ehil.deploy.bundle import write_bundle
-    from ehil.deploy.constraints import limits_from_labels
-    from ehil.evaluation.online import plan_trials, run_trials, summarise
-    from ehil.sim.world import PhysicsConfig
-
-    ev = cfg.evaluate
-    limits = limits_from_labels(p["labels"], cfg.deploy.alpha_quantile)
-    trials = plan_trials(ev, int(cfg.data.label.n_states), suites=("success",), methods=(method,))
-    with tempfile.TemporaryDirectory() as tmp:
-        write_bundle(tmp, p["models"], limits, float(cfg.deploy["lambda"]), cfg.data.ingest.resolution,
-                     int(cfg.data.ingest.fps), methods=(method,))
-        records, _ = run_trials(tmp, trials, PhysicsConfig(**to_dict(cfg.world.physics)), ev.world_resolution,
-                                int(ev.workers), video_dir=None)
+    trials = plan_trials(cfg.evaluate, int(cfg.data.label.n_states), suites=("success",), methods=(method,))
+    records, _, _ = evaluate_models(cfg, p["models"], p["labels"], float(cfg.deploy["lambda"]), trials,
+                                    methods=(method,))
     records.to_csv(out_dir / "trials.csv", index=False)
     return summarise(records)
 

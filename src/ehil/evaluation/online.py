@@ -191,7 +191,7 @@ def _run_one(args):
     rt = _WORKER["runtimes"][trial.method]
     if rt.method == "ehil":
         rt.controller.lam = _WORKER["lam"]
-    res = run_trial(rt, trial, _WORKER["physics"], _WORKER["resolution"], keep_frames=trial.video and video_dir)
+    res = run_trial(rt, trial, _WORKER["physics"], _WORKER["resolution"], keep_frames=bool(trial.video and video_dir))
     if res.frames:
         path = Path(video_dir) / f"{trial.trial_id}.mp4"
         write_trial_video(res.frames, res.trace, res.record, path)
@@ -229,6 +229,29 @@ def run_trials(bundle_dir, trials: list[Trial], physics=None, resolution=(320, 2
                 bar.update()
     bar.close()
     return pd.DataFrame(records), pd.concat(traces, ignore_index=True) if traces else pd.DataFrame()
+
+
+def evaluate_models(cfg, models_dir, labels_dir, lam: float, trials: list[Trial], methods=("ehil", "bc"),
+                    video_dir=None, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
+    """The trials run by a bundle exported from ``models_dir`` with the code of the `export` stage
+    (into a temporary folder), so what is evaluated is what is shipped. Returns the records,
+    the traces and the bundle's file checksums."""
+    import tempfile
+
+    from ehil.config import to_dict
+    from ehil.deploy.bundle import read_manifest, write_bundle
+    from ehil.deploy.constraints import limits_from_labels
+    from ehil.sim.world import PhysicsConfig
+
+    limits = limits_from_labels(labels_dir, cfg.deploy.alpha_quantile)
+    ev = cfg.evaluate
+    with tempfile.TemporaryDirectory() as tmp:
+        write_bundle(tmp, models_dir, limits, lam, cfg.data.ingest.resolution, int(cfg.data.ingest.fps),
+                     methods=methods)
+        files = read_manifest(tmp)["files"]
+        records, traces = run_trials(tmp, trials, PhysicsConfig(**to_dict(cfg.world.physics)), ev.world_resolution,
+                                     int(ev.workers), video_dir, progress)
+    return records, traces, files
 
 
 # --- summaries ---------------------------------------------------------------------------------

@@ -35,9 +35,8 @@ def failure_trace(record: dict, trace: pd.DataFrame, n_states: int, spill_onset_
     events, lines = [], []
     for e in graph.edges:
         a, b = graph.nodes[e.src], graph.nodes[e.dst]
-        idx = int(trace.index[trace.step == e.step + 1][0]) if (trace.step == e.step + 1).any() else e.step
         ev = {"kind": "transition", "from": [a.phase, a.state], "to": [b.phase, b.state], "p": e.p, "lead": e.lead,
-              "skipped": e.skipped, **_at(trace, min(idx, len(trace) - 1), cap)}
+              "skipped": e.skipped, **_at(trace, e.step, cap)}  # an edge's step is its row in the trace
         events.append(ev)
         if e.skipped or e.low_probability:
             why = (f"skipping states {e.skipped}" if e.skipped else "") + (
