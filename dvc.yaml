@@ -137,6 +137,8 @@ stages:
       - ${train.out_dir}/state
       - ${train.out_dir}/action
       - ${train.out_dir}/bc
+    params:
+      - train.frame_stride  # train accuracy is over the frames trained on
     outs:
       - plots/offline_predictions.parquet
       - plots/confusion_phase.png:

@@ -13,7 +13,7 @@ data:
     out_dir: data/episodes
     seen_scenes: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
       20]
-    trials_per_seen_scene: 8
+    trials_per_seen_scene: 16
     unseen_scenes: [21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34]
     trials_per_unseen_scene: 2
     operators: 3
@@ -55,9 +55,9 @@ train:
   lr_schedule: cosine
   weight_decay: 0.0
   num_workers: 0
-  frame_stride: 4
+  frame_stride: 8
   augment: {brightness: 0.2, contrast: 0.2, color: 0.1, shift_px: 5}
-  epochs: {phase: 6, state: 12, action: 30, bc: 6}
+  epochs: {phase: 6, state: 24, action: 30, bc: 6}
   bc_horizon_s: 0.4
   action_phases: [1, 2]
 trainer: {_target_: lightning.Trainer, accelerator: cpu, devices: 1, num_nodes: 1,

@@ -14,7 +14,7 @@ def main() -> None:
     cfg = load_params()
     p = paths(cfg)
     plots = Path("plots")
-    metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], plots)
+    metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], plots, train_stride=int(cfg.train.frame_stride))
     Path("metrics").mkdir(exist_ok=True)
     Path("metrics/offline.json").write_text(json.dumps(metrics, indent=2) + "\n")
     models = [p["models"] / k / "model.pt" for k in ("phase", "state", "action", "bc")]

@@ -48,6 +48,20 @@ def test_repro_produces_the_labelled_dataset(repro):
     assert all(stage in dag for stage in STAGES)
     offline = yaml.safe_load((proj / "metrics/offline.json").read_text())
     assert {"hierarchy1_accuracy", "hierarchy2_accuracy", "hierarchy3_mse", "bc_mse"} <= set(offline["table3"]["test"])
+    # test accuracy over every test frame, train accuracy over the frames trained on (smoke: every 4th)
+    import pandas as pd
+
+    labels = pd.read_parquet(proj / "data/labelled/labels.parquet")
+    train = labels[labels.split == "train"]
+    assert offline["frames"] == {"train": int((train.frame % 4 == 0).sum()), "test": int((labels.split == "test").sum())}
+    # BC's target (the tilt some frames ahead) comes from every frame of the pour, not from the subsample
+    from ehil.models import io
+    from ehil.training.data import add_tilt_ahead
+
+    horizon = io.load(proj / "models/bc/model.pt")[1]["horizon_frames"]
+    ahead = add_tilt_ahead(labels, horizon)
+    ahead = ahead[(ahead.split == "train") & (ahead.frame % 4 == 0)].tilt_ahead
+    assert offline["table3"]["train"]["theta_variance"] == pytest.approx(float(ahead.var(ddof=0)), rel=1e-6)
     assert (proj / "plots/confusion_state.png").is_file() and (proj / "models/action/model.pt").is_file()
 
 

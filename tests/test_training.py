@@ -87,6 +87,10 @@ def test_a_stopped_training_resumes_from_its_last_checkpoint(train_cfg):
     _, second, _ = stages.train_phase(cfg2)
     # Restored at the end of epoch 1: only the second epoch ran.
     assert second.global_step == 2 * steps_per_epoch and second.current_epoch == 2
+    # Run again when finished: nothing trains, and the stage still reports its validation metrics.
+    _, third, _ = stages.train_phase(cfg2)
+    assert third.global_step == 2 * steps_per_epoch
+    assert {"val_loss", "val_acc"} <= set(third.callback_metrics)
 
 
 def test_training_is_reproducible_for_a_seed(train_cfg):

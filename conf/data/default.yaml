@@ -2,7 +2,7 @@
 episodes:
   out_dir: data/episodes
   seen_scenes: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
-  trials_per_seen_scene: 8  # twice the paper's 80 demonstrations: more pours beat more frames of each (see README)
+  trials_per_seen_scene: 16  # four times the paper's 80 demonstrations: more pours beat more frames of each (see README)
   unseen_scenes: [21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34]
   trials_per_unseen_scene: 2  # held-out demonstrations for lambda tuning and failure prediction
   operators: 3

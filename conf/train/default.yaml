@@ -6,7 +6,7 @@ lr: 1.0e-3
 lr_schedule: cosine  # or constant (the paper)
 weight_decay: 0.0
 num_workers: 0
-frame_stride: 4  # train on every 4th frame: neighbouring frames of a pour are nearly the same picture
+frame_stride: 8  # train on every 8th frame: neighbouring frames of a pour are nearly the same picture
 augment:  # the world's per-episode nuisances: lighting level and tint, camera pose
   brightness: 0.2
   contrast: 0.2
@@ -14,7 +14,7 @@ augment:  # the world's per-episode nuisances: lighting level and tint, camera p
   shift_px: 5
 epochs:
   phase: 6
-  state: 12
+  state: 24  # F2 reads the fill level to 1/8 of the capacity: it needs the longest training
   action: 30
   bc: 6
 bc_horizon_s: 0.4  # BC's target: the tilt this far ahead (the tilt now is visible; the next pose is the action)

@@ -51,7 +51,8 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
             with child_run(name) as child:
                 net, trainer, path = stages.STAGES[name](cfg, data_hash, child.info.run_id)
                 mlflow.log_artifact(str(path), "model")
-        metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], out_dir / "plots", methods=(method,))
+        metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], out_dir / "plots", methods=(method,),
+                                   train_stride=int(cfg.train.frame_stride))
         flat = {f"{split}_{k}": v for split, row in metrics["table3"].items() for k, v in row.items()}
         mlflow.log_metrics(flat)
         for png in sorted((out_dir / "plots").glob("*.png")):

@@ -58,12 +58,19 @@ def plot_confusion(m: np.ndarray, labels, title: str, out: Path) -> Path:
     return save_figure(fig, out)
 
 
-def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("ehil", "bc")) -> dict:
-    """Table III for the given methods: ``ehil`` needs models/phase, state and action; ``bc`` models/bc."""
+def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("ehil", "bc"), train_stride: int = 1) -> dict:
+    """Table III for the given methods: ``ehil`` needs models/phase, state and action; ``bc`` models/bc.
+    Test accuracy is over every test frame; train accuracy over the frames trained on (every
+    ``train_stride``-th), which also keeps this stage short on a large demonstration set."""
     dataset_dir, labels_dir, models_dir, plots_dir = map(Path, (dataset_dir, labels_dir, models_dir, plots_dir))
     frames = load_frames(dataset_dir)
     labels = pd.read_parquet(labels_dir / "labels.parquet")
-    labels = labels[labels.split.isin(["train", "test"])].reset_index(drop=True)
+    if "bc" in methods:
+        bc_net, bdoc = io.load(models_dir / "bc" / "model.pt")
+        # BC's target, the tilt some frames ahead, is looked up on every frame, before subsampling.
+        labels["tilt_target"] = add_tilt_ahead(labels, int(bdoc.get("horizon_frames", 0))).tilt_ahead
+    trained = (labels.split == "train") & (labels.frame % max(1, int(train_stride)) == 0)
+    labels = labels[trained | (labels.split == "test")].reset_index(drop=True)
     samples = labels["sample"].to_numpy()
     action_phases = [1, 2]
     n_states = None
@@ -79,9 +86,7 @@ def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("e
             labels["omega_pred"] = action_net(torch.from_numpy(feats)).numpy() * float(adoc["output_scale"])
         action_phases = list(adoc.get("action_phases", action_phases))
     if "bc" in methods:
-        bc_net, bdoc = io.load(models_dir / "bc" / "model.pt")
         labels["tilt_pred"] = predict(bc_net, frames, samples) * float(bdoc["output_scale"])
-        labels["tilt_target"] = add_tilt_ahead(labels, int(bdoc.get("horizon_frames", 0))).tilt_ahead
 
     metrics: dict = {"frames": {s: int((labels.split == s).sum()) for s in ("train", "test")}}
     table = {}

@@ -102,6 +102,10 @@ def fit(cfg, stage: str, module: L.LightningModule, data, epochs: int, data_hash
     kwargs = {"datamodule": data} if isinstance(data, L.LightningDataModule) else {
         "train_dataloaders": data[0], "val_dataloaders": data[1]}
     trainer.fit(module, ckpt_path=str(last) if last.is_file() and not fast_dev_run else None, **kwargs)
+    if not fast_dev_run and "val_loss" not in trainer.callback_metrics:
+        # Resumed from a finished training: no epoch ran, so validate once to report its metrics.
+        trainer.validate(module, **({"datamodule": data} if "datamodule" in kwargs else {"dataloaders": data[1]}),
+                         verbose=False)
     return trainer
 
 
