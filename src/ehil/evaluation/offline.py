@@ -80,9 +80,9 @@ def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("e
         action_net, adoc = io.load(models_dir / "action" / "model.pt")
         n_states = int(doc["n_states"])
         labels["phase_pred"] = predict(phase_net, frames, samples).argmax(1)
-        labels["state_pred"] = predict(state_net, frames, samples).argmax(1)
-        feats = predict(state_net, frames, samples, fn=state_net.embed)
+        feats = predict(state_net, frames, samples, fn=state_net.embed)  # f(.) once: F2's head and F3 both read it
         with torch.no_grad():
+            labels["state_pred"] = state_net.out(state_net.fc(torch.from_numpy(feats))).argmax(1).numpy()
             labels["omega_pred"] = action_net(torch.from_numpy(feats)).numpy() * float(adoc["output_scale"])
         action_phases = list(adoc.get("action_phases", action_phases))
     if "bc" in methods:
