@@ -1,12 +1,17 @@
 # The default pipeline: `dvc repro`. `dvc dag` draws it.
-# Each stage is one script in pipelines/ reading its block of params.yaml.
+# Each stage is one script in pipelines/ wiring params.yaml to library calls. Its deps are the
+# code that script can import (tests/test_architecture.py checks it) and the data it reads;
+# its params are the keys it reads.
 stages:
   episodes:
     cmd: python pipelines/episodes.py
     deps:
       - pipelines/episodes.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
       - src/ehil/sim
-      - src/ehil/data/episode_format.py
     params:
       - seed
       - world
@@ -21,8 +26,12 @@ stages:
     cmd: python pipelines/ingest.py
     deps:
       - pipelines/ingest.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/data/__init__.py
       - src/ehil/data/ingest.py
-      - src/ehil/data/episode_format.py
       - ${data.ingest.input_dir}
     params:
       - data.ingest
@@ -36,7 +45,12 @@ stages:
     cmd: python pipelines/label.py
     deps:
       - pipelines/label.py
-      - src/ehil/data/label.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data
       - ${data.ingest.out_dir}
     params:
       - seed
@@ -64,6 +78,14 @@ stages:
     cmd: python pipelines/train_phase.py
     deps: &train_deps
       - pipelines/train_phase.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
       - src/ehil/models
       - src/ehil/training
       - ${data.ingest.out_dir}
@@ -73,6 +95,8 @@ stages:
       - model
       - train
       - trainer
+      - data.ingest.fps  # BC's horizon in frames
+      - data.label.n_states
     outs:
       - ${train.out_dir}/phase
     metrics:
@@ -83,6 +107,14 @@ stages:
     cmd: python pipelines/train_state.py
     deps:
       - pipelines/train_state.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
       - src/ehil/models
       - src/ehil/training
       - ${data.ingest.out_dir}
@@ -99,6 +131,14 @@ stages:
     cmd: python pipelines/train_action.py
     deps:
       - pipelines/train_action.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
       - src/ehil/models
       - src/ehil/training
       - ${data.ingest.out_dir}
@@ -115,6 +155,14 @@ stages:
     cmd: python pipelines/train_bc.py
     deps:
       - pipelines/train_bc.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
       - src/ehil/models
       - src/ehil/training
       - ${data.ingest.out_dir}
@@ -130,7 +178,18 @@ stages:
     cmd: python pipelines/evaluate_offline.py
     deps:
       - pipelines/evaluate_offline.py
-      - src/ehil/evaluation
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/policy
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/offline.py
       - ${data.ingest.out_dir}
       - ${data.label.out_dir}
       - ${train.out_dir}/phase
@@ -168,15 +227,27 @@ stages:
     cmd: python pipelines/tune_lambda.py
     deps:
       - pipelines/tune_lambda.py
-      - src/ehil/deploy
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/policy
+      - src/ehil/evaluation/__init__.py
       - src/ehil/evaluation/lambda_tuning.py
       - ${data.ingest.out_dir}
       - ${data.label.out_dir}
       - ${train.out_dir}/phase
       - ${train.out_dir}/state
     params:
-      - deploy
+      - deploy.alpha_quantile
+      - deploy.tune
     outs:
+      - ${train.out_dir}/lambda.json  # the lambda of B(.) for these networks: evaluate_online, export and sweeps read it
       - plots/lambda_traces.png:
           cache: false
     metrics:
@@ -192,20 +263,33 @@ stages:
     cmd: python pipelines/evaluate_online.py
     deps:
       - pipelines/evaluate_online.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/policy
       - src/ehil/deploy
-      - src/ehil/evaluation/online.py
+      - src/ehil/rollout
       - src/ehil/sim
+      - src/ehil/evaluation
       - ${data.label.out_dir}
       - ${train.out_dir}/phase
       - ${train.out_dir}/state
       - ${train.out_dir}/action
       - ${train.out_dir}/bc
-      - metrics/tune_lambda.json
+      - ${train.out_dir}/lambda.json
     params:
       - world
-      - deploy
+      - deploy.alpha_quantile
       - evaluate
       - data.ingest.resolution
+      - data.ingest.fps
+      - data.label.n_states
     outs:
       - ${evaluate.out_dir}
       - plots/online_success.png:
@@ -224,17 +308,35 @@ stages:
     cmd: python pipelines/export.py
     deps:
       - pipelines/export.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/policy
       - src/ehil/deploy
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/lambda_tuning.py
       - ${data.label.out_dir}
       - ${train.out_dir}/phase
       - ${train.out_dir}/state
       - ${train.out_dir}/action
       - ${train.out_dir}/bc
+      - ${train.out_dir}/lambda.json
       - metrics/tune_lambda.json
       - metrics/offline.json
       - metrics/online.json
     params:
-      - deploy
+      - profile
+      - deploy.alpha_quantile
+      - deploy.bundle_dir
+      - deploy.registered_model
+      - data.ingest.resolution
+      - data.ingest.fps
     outs:
       - ${deploy.bundle_dir}
     metrics:
@@ -245,19 +347,30 @@ stages:
     cmd: python pipelines/explain.py
     deps:
       - pipelines/explain.py
-      - src/ehil/explain
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/policy
       - src/ehil/deploy
-      - src/ehil/evaluation/online.py
+      - src/ehil/rollout
       - src/ehil/sim
+      - src/ehil/explain
       - ${train.out_dir}/phase
       - ${train.out_dir}/state
       - ${deploy.bundle_dir}
       - ${evaluate.out_dir}
     params:
+      - seed
       - explain
       - world
       - data.ingest.resolution
-      - evaluate.world_resolution
+      - data.label.n_states
     outs:
       - ${explain.out_dir}
     metrics:

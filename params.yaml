@@ -65,7 +65,6 @@ trainer: {_target_: lightning.Trainer, accelerator: cpu, devices: 1, num_nodes: 
   num_sanity_val_steps: 0, enable_progress_bar: true, enable_model_summary: false}
 method: {name: ehil}
 deploy:
-  lambda: 0.2
   alpha_quantile: 0.99
   tune:
     grid: [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45]
@@ -77,7 +76,6 @@ evaluate:
   out_dir: data/online
   workers: 2
   seed: 50000
-  world_resolution: [320, 240]
   videos_per_suite: 1
   success:
     seen_scenes: [17, 18, 19, 20]

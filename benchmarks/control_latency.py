@@ -19,9 +19,9 @@ import torch
 
 from ehil.config import compose, to_dict
 from ehil.deploy.bundle import write_bundle
-from ehil.deploy.constraints import SafetyLimits
 from ehil.deploy.runtime import Runtime
 from ehil.models import io
+from ehil.policy.constraints import SafetyLimits
 
 STATS = {"n_states": 8, "omega_bounds_per_state": {str(s): [-1.0, 1.0] for s in range(10)},
          "theta_bounds_per_phase": {str(c): [0.0, 1.5] for c in range(4)}, "omega_approach": 0.5, "omega_leave": -0.6}

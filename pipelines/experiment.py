@@ -9,7 +9,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from ehil.experiment import run_experiment
+from ehil.ablation import run_experiment
 
 
 @hydra.main(config_path="../conf", config_name="config", version_base=None)

@@ -9,18 +9,17 @@ import time
 from pathlib import Path
 
 import pandas as pd
+import torch
 
-from ehil.config import load_params, to_dict
+from ehil.config import load_params, paths, to_dict
 from ehil.explain.experiments import perturbation_experiment, prediction_experiment
 from ehil.explain.tracing import failure_trace
 from ehil.sim.world import PhysicsConfig
-from ehil.tracking import digest_files, stage_run
-from ehil.training.stages import paths
+from ehil.tracking import digest_files, publish
+from ehil.vocabulary import model_path
 
 
 def main() -> None:
-    import torch
-
     torch.set_num_threads(1)  # one frame at a time: threads only contend (as in evaluate_online's workers)
     cfg = load_params(overrides=sys.argv[1:])
     p, ex = paths(cfg), cfg.explain
@@ -60,22 +59,18 @@ def main() -> None:
     print(f"failure traces: {time.perf_counter() - t0:.0f} s")
     metrics = {"prediction": prediction, "perturbations": perturbation,
                "failure_traces": {"failed_trials": len(failed), "with_skipped_states": sum(bool(t["skipped"]) for t in traced)}}
-    Path("metrics").mkdir(exist_ok=True)
-    Path("metrics/explain.json").write_text(json.dumps(metrics, indent=2, default=float) + "\n")
-    models = [p["models"] / k / "model.pt" for k in ("phase", "state", "action")]
-    with stage_run("explain", cfg, data_hash=digest_files([*models, bundle / "manifest.json"])):
-        import mlflow
-
-        mlflow.log_metrics({"prediction_accuracy": prediction["accuracy"], "prediction_correct": prediction["correct"],
-                            "predictions": prediction["predictions"], "failed_trials_traced": len(failed)})
-        for case, r in perturbation.items():
-            if case != "baseline":
-                mlflow.log_metrics({f"perturbation_{case}_state_changed_frac": r["state_changed_frac"],
-                                    f"perturbation_{case}_phase_changed_frac": r["phase_changed_frac"]})
-        for f in sorted(out.rglob("*")):  # the pictures and tables; not the recorded demonstrations
-            if f.suffix in (".png", ".csv", ".json") and "dataset" not in f.parts and "episodes" not in f.parts:
-                mlflow.log_artifact(str(f), str(Path("explain") / f.parent.relative_to(out)))
-        mlflow.log_dict(metrics, "explain_metrics.json")
+    scalars = {"prediction_accuracy": prediction["accuracy"], "prediction_correct": prediction["correct"],
+               "predictions": prediction["predictions"], "failed_trials_traced": len(failed)}
+    for case, r in perturbation.items():
+        if case != "baseline":
+            scalars.update({f"perturbation_{case}_state_changed_frac": r["state_changed_frac"],
+                            f"perturbation_{case}_phase_changed_frac": r["phase_changed_frac"]})
+    # The pictures and tables; not the recorded demonstrations.
+    artifacts = [(f, str(Path("explain") / f.parent.relative_to(out))) for f in sorted(out.rglob("*"))
+                 if f.suffix in (".png", ".csv", ".json") and "dataset" not in f.parts and "episodes" not in f.parts]
+    models = [model_path(p["models"], k) for k in ("phase", "state", "action")]
+    publish("explain", cfg, metrics, scalars=scalars, artifacts=artifacts, metrics_artifact="explain_metrics.json",
+            data_hash=digest_files([*models, bundle / "manifest.json"]), json_default=float)
     print(f"failure prediction: {prediction['correct']}/{prediction['predictions']} right; "
           f"{len(failed)} failed EHIL trials traced")
 

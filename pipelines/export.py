@@ -7,11 +7,31 @@ import shutil
 import sys
 from pathlib import Path
 
-from ehil.config import load_params
+import mlflow
+
+from ehil.config import load_params, paths
 from ehil.deploy.bundle import load_bundle, write_bundle
-from ehil.deploy.constraints import limits_from_labels
-from ehil.tracking import digest_files, git_commit, stage_run
-from ehil.training.stages import data_hash, paths
+from ehil.evaluation.lambda_tuning import read_tuned_lambda
+from ehil.policy.constraints import limits_from_labels
+from ehil.tracking import data_hash, digest_files, git_commit, publish
+from ehil.vocabulary import NETWORKS, model_path
+
+
+def register(report: dict, bundle, name: str):
+    """A new version of the registered model ``name`` pointing at the run's bundle artefacts."""
+    def inside(run):
+        mlflow.log_artifacts(str(bundle.path), "bundle")
+        client = mlflow.MlflowClient()
+        try:
+            client.get_registered_model(name)
+        except mlflow.exceptions.MlflowException:
+            client.create_registered_model(name, description="EHIL pouring controller: deployment bundles "
+                                                             "(manifest.json + torch.export programs)")
+        version = client.create_model_version(name, f"{run.info.artifact_uri}/bundle", run.info.run_id,
+                                              tags={"lambda": str(bundle.manifest["lambda"]),
+                                                    "git.commit": bundle.manifest["git_commit"]})
+        report["registered"] = {"name": name, "version": int(version.version)}
+    return inside
 
 
 def main() -> None:
@@ -29,30 +49,15 @@ def main() -> None:
     extra = {"git_commit": git_commit(), "data_hash": data_hash(cfg), "profile": str(cfg.profile),
              "lambda_tuning": {k: tuning[k] for k in ("lambda", "episodes", "per_scene_helps")},
              "metrics": {"offline": offline["table3"], "online": online_summary}}
-    write_bundle(out, p["models"], limits, tuning["lambda"], cfg.data.ingest.resolution, int(cfg.data.ingest.fps), extra)
+    write_bundle(out, p["models"], limits, read_tuned_lambda(p["models"]), cfg.data.ingest.resolution,
+                 int(cfg.data.ingest.fps), extra)
     bundle = load_bundle(out)  # refuse to ship what does not load
     same = {f: bundle.manifest["files"][f] == h for f, h in online.get("bundle_files_sha256", {}).items()}
     report = {"bundle": str(out), "files": {f: (out / f).stat().st_size for f in bundle.manifest["files"]},
               "lambda": bundle.manifest["lambda"], "matches_evaluated_bundle": all(same.values()) if same else None}
-    models = [p["models"] / k / "model.pt" for k in ("phase", "state", "action", "bc")]
-    with stage_run("export", cfg, data_hash=digest_files(models)) as run:
-        import mlflow
-
-        mlflow.log_artifacts(str(out), "bundle")
-        client = mlflow.MlflowClient()
-        name = str(dep.registered_model)
-        try:
-            client.get_registered_model(name)
-        except mlflow.exceptions.MlflowException:
-            client.create_registered_model(name, description="EHIL pouring controller: deployment bundles "
-                                                             "(manifest.json + torch.export programs)")
-        version = client.create_model_version(name, f"{run.info.artifact_uri}/bundle", run.info.run_id,
-                                              tags={"lambda": str(bundle.manifest["lambda"]),
-                                                    "git.commit": bundle.manifest["git_commit"]})
-        report["registered"] = {"name": name, "version": int(version.version)}
-        mlflow.log_dict(report, "export.json")
-    Path("metrics").mkdir(exist_ok=True)
-    Path("metrics/export.json").write_text(json.dumps(report, indent=2) + "\n")
+    publish("export", cfg, report, scalars={}, metrics_artifact="export.json",
+            data_hash=digest_files([model_path(p["models"], k) for k in NETWORKS]),
+            inside=register(report, bundle, str(dep.registered_model)))
     print(json.dumps(report, indent=2))
 
 

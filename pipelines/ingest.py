@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ehil.config import load_params
 from ehil.data.ingest import IngestError, ingest
-from ehil.tracking import digest_files, stage_run
+from ehil.tracking import digest_files, publish
 
 
 def main() -> None:
@@ -16,15 +16,11 @@ def main() -> None:
         result = ingest(p.input_dir, p.out_dir, p.resolution, p.fps, p.min_good_episodes, p.workers)
     except IngestError as e:
         sys.exit(f"ingest: {e}")
-    Path("metrics").mkdir(exist_ok=True)
-    Path("metrics/ingest.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
     out = Path(p.out_dir)
-    with stage_run("ingest", cfg, data_hash=digest_files([out / "index.parquet", out / "episodes.json", out / "frames.npy"])):
-        import mlflow
-
-        mlflow.log_metrics({k: v for k, v in result.metrics.items() if isinstance(v, (int, float))})
-        mlflow.log_artifact(str(out / "report.md"))
-        mlflow.log_artifact(str(out / "quarantine.json"))
+    publish("ingest", cfg, result.metrics,
+            data_hash=digest_files([out / "index.parquet", out / "episodes.json", out / "frames.npy"]),
+            scalars={k: v for k, v in result.metrics.items() if isinstance(v, (int, float))},
+            artifacts=[out / "report.md", out / "quarantine.json"])
     print(json.dumps(result.metrics, indent=2))
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 from ehil.config import load_params
 from ehil.data.inspect import plot_label_timelines
 from ehil.data.label import LabelError, label_dataset
-from ehil.tracking import digest_files, stage_run
+from ehil.tracking import digest_files, publish
 
 
 def main() -> None:
@@ -24,7 +24,6 @@ def main() -> None:
     quarantined = json.loads((dataset / "quarantine.json").read_text())
     ingest_metrics = {"episodes_quarantined": len(quarantined), "frames_ingested": int(len(result.labels))}
     metrics = {**result.metrics, "ingest": ingest_metrics}
-    Path("metrics/label.json").write_text(json.dumps(metrics, indent=2) + "\n")
     plots = Path("plots")
     plots.mkdir(exist_ok=True)
     used = result.labels[result.labels.split.isin(["train", "test"])]
@@ -32,19 +31,16 @@ def main() -> None:
     used.groupby(["split", "state"]).size().rename("frames").reset_index().to_csv(plots / "state_counts.csv", index=False)
     plot_label_timelines(dataset, result.labels, result.episodes, plots / "label_timelines.png")
     out = Path(p.out_dir)
-    with stage_run("label", cfg, data_hash=digest_files([dataset / "index.parquet", dataset / "episodes.json", dataset / "frames.npy"])):
-        import mlflow
-
-        flat = {"episodes": metrics["episodes"], **{f"episodes_{k}": v for k, v in metrics["episodes_by_split"].items()},
-                **{f"frames_{k}": v for k, v in metrics["frames_by_split"].items()},
-                **{f"rejected_{k.replace(' ', '_')}": v for k, v in metrics["rejected_by_reason"].items()},
-                **{f"phase_{k}_frames": v for k, v in metrics["phase_counts"].items()},
-                **{f"state_{k}_frames": v for k, v in metrics["state_counts"].items()},
-                **{f"ingest_{k}": v for k, v in ingest_metrics.items() if isinstance(v, (int, float))}}
-        mlflow.log_metrics(flat)
-        for f in (out / "episodes.csv", out / "deploy_stats.json", plots / "label_timelines.png", dataset / "report.md",
-                  dataset / "quarantine.json"):
-            mlflow.log_artifact(str(f))
+    flat = {"episodes": metrics["episodes"], **{f"episodes_{k}": v for k, v in metrics["episodes_by_split"].items()},
+            **{f"frames_{k}": v for k, v in metrics["frames_by_split"].items()},
+            **{f"rejected_{k.replace(' ', '_')}": v for k, v in metrics["rejected_by_reason"].items()},
+            **{f"phase_{k}_frames": v for k, v in metrics["phase_counts"].items()},
+            **{f"state_{k}_frames": v for k, v in metrics["state_counts"].items()},
+            **{f"ingest_{k}": v for k, v in ingest_metrics.items() if isinstance(v, (int, float))}}
+    publish("label", cfg, metrics, scalars=flat,
+            data_hash=digest_files([dataset / "index.parquet", dataset / "episodes.json", dataset / "frames.npy"]),
+            artifacts=[out / "episodes.csv", out / "deploy_stats.json", plots / "label_timelines.png",
+                       dataset / "report.md", dataset / "quarantine.json"])
     print(json.dumps(result.metrics, indent=2))
 
 

@@ -1,11 +1,10 @@
 """The Hydra groups in conf/ compose to the committed params.yaml that `dvc repro` reads."""
 
 import yaml
+from conftest import ROOT
 from omegaconf import OmegaConf
 
 from ehil.config import compose, load_params
-
-from conftest import ROOT
 
 
 def test_conf_composes_to_committed_params_yaml():

@@ -7,11 +7,10 @@ import sys
 import pandas as pd
 import pytest
 import yaml
+from conftest import ROOT
 from omegaconf import OmegaConf
 
 from ehil.data.label import label_dataset
-
-from conftest import ROOT
 
 
 @pytest.mark.slow

@@ -12,10 +12,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ehil.deploy.bundle import BundleError, load_bundle, manifest_digest, write_bundle
-from ehil.deploy.constraints import SafetyLimits, acceleration_limit, clamp
-from ehil.deploy.controller import BcController, EhilController
 from ehil.deploy.runtime import FrameError, Runtime, preprocess
-from ehil.deploy.transition import desired_states, determine, goal_state, sanitize_probabilities
+from ehil.policy.constraints import SafetyLimits, acceleration_limit, clamp
+from ehil.policy.controller import BcController, EhilController
+from ehil.policy.transition import desired_states, determine, goal_state, sanitize_probabilities
 
 N = 8
 STATS = {
@@ -195,7 +195,7 @@ def tiny_bundle(tmp_path_factory, smoke_cfg):
 
 def test_bundle_round_trip_matches_the_trained_networks(tiny_bundle):
     from ehil.models import io
-    from ehil.training.data import to_tensor
+    from ehil.models.inference import to_tensor
 
     bundle = load_bundle(tiny_bundle / "bundle")
     m = bundle.manifest
@@ -262,7 +262,8 @@ def test_bad_frames_raise_or_hold(tiny_bundle):
 
 
 def test_closed_loop_pour_with_a_tiny_bundle(tiny_bundle):
-    from ehil.evaluation.online import Trial, run_trial, summarise
+    from ehil.evaluation.online import summarise
+    from ehil.rollout.trial import Trial, run_trial
     from ehil.sim.world import PhysicsConfig
 
     rt = Runtime.load(tiny_bundle / "bundle")
@@ -282,3 +283,63 @@ def test_wilson_interval():
     lo, hi = wilson(92, 100)
     assert lo == pytest.approx(0.8498, abs=1e-3) and hi == pytest.approx(0.9588, abs=1e-3)
     assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+
+
+# --- one object per method; lambda through reset ----------------------------------------------
+def test_lambda_is_passed_for_one_task_through_reset(tiny_bundle):
+    rt = Runtime.load(tiny_bundle / "bundle")
+    assert rt.controller.lam == 0.2  # the bundle's
+    rt.reset(lam=0.35)
+    assert rt.controller.lam == 0.35
+    d = rt.step(np.zeros((48, 64, 3), np.uint8))
+    assert all("lambda 0.35" in r for r in d.rules if "lambda" in r)
+    rt.reset()  # the next task does not inherit the last one's
+    assert rt.controller.lam == 0.2
+    bc = Runtime.load(tiny_bundle / "bundle", method="bc")
+    bc.reset(lam=0.35, goal_ml=50, capacity_ml=100)  # BC reads neither
+    assert bc.step(np.zeros((48, 64, 3), np.uint8)).rules[0] == "theta = BC(o_t)"
+
+
+def test_a_registered_variant_runs_on_its_base_methods_networks(tiny_bundle):
+    from ehil.policy.controller import EhilController
+    from ehil.policy.methods import METHODS, Ehil, get_method, register
+
+    class Cautious(Ehil):  # a variant: EHIL's networks, a larger lambda whatever the bundle says
+        name = "ehil_cautious_test"
+
+        def controller(self, limits, manifest, lam=None):
+            return EhilController(limits, 0.9, int(manifest["fps"]))
+
+    register(Cautious())
+    try:
+        with pytest.raises(ValueError, match="already registered"):
+            register(Cautious())
+        rt = Runtime.load(tiny_bundle / "bundle", method="ehil_cautious_test")
+        assert rt.method is get_method("ehil_cautious_test") and rt.controller.lam == 0.9
+        assert rt.step(np.zeros((48, 64, 3), np.uint8)).phase == 0
+    finally:
+        METHODS.pop("ehil_cautious_test")
+    with pytest.raises(ValueError, match="expected one of"):
+        get_method("ehil_cautious_test")
+    bc_only = tiny_bundle / "bc_only"
+    write_bundle(bc_only, tiny_bundle / "models", limits(3.5), None, (64, 48), methods=("bc",))
+    assert load_bundle(bc_only).manifest["lambda"] is None
+    with pytest.raises(ValueError, match="not the \\['phase', 'state', 'action'\\] that 'ehil' needs"):
+        Runtime.load(bc_only, method="ehil")
+    with pytest.raises(ValueError, match="a lambda for B"):
+        write_bundle(tiny_bundle / "no_lambda", tiny_bundle / "models", limits(3.5), None, (64, 48))
+
+
+def test_the_tuned_lambda_is_read_from_beside_the_networks(tmp_path):
+    import json
+
+    from ehil.evaluation.lambda_tuning import read_tuned_lambda, write_tuned_lambda
+
+    with pytest.raises(FileNotFoundError, match="lambda.json: no tuned lambda.*tune_lambda"):
+        read_tuned_lambda(tmp_path)
+    write_tuned_lambda(tmp_path, {"lambda": 0.15, "episodes": 3, "grid": {"0": {}, "0.15": {}}})
+    assert read_tuned_lambda(tmp_path) == 0.15
+    assert json.loads((tmp_path / "lambda.json").read_text())["grid"] == [0.0, 0.15]
+    (tmp_path / "lambda.json").write_text('{"lambda": 7}')
+    with pytest.raises(ValueError, match="field 'lambda' is 7"):
+        read_tuned_lambda(tmp_path)

@@ -9,12 +9,12 @@ import pandas as pd
 import pytest
 import torch
 
-from ehil.deploy.constraints import SafetyLimits
-from ehil.deploy.controller import EhilController
-from ehil.deploy.transition import desired_states, goal_state
 from ehil.explain.graph import LogicalGraph
 from ehil.explain.prediction import failure_criteria, predict_success, suppress_flicker
 from ehil.explain.tracing import failure_trace, initial_state
+from ehil.policy.constraints import SafetyLimits
+from ehil.policy.controller import EhilController
+from ehil.policy.transition import desired_states, goal_state
 
 N = 8
 GOOD_PHASES = [0] * 5 + [1] * 14 + [2] * 3 + [3] * 3

@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ehil.data import episode_format as fmt
 from ehil.data.ingest import IngestError, ingest, load_frames
 from ehil.sim.record import plan_demonstrations, run_teleop
 from ehil.sim.world import PouringWorld
+from ehil.vocabulary import episode_format as fmt
 
 
 def tree_digest(root: Path) -> str:

@@ -8,9 +8,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ehil.data import episode_format as fmt
-from ehil.data.label import (LabelError, assign_split, deployment_statistics, label_dataset, phases_from_truth,
-                             qa_violations, states_from_phases)
+from ehil.data.label import (
+    LabelError,
+    assign_split,
+    deployment_statistics,
+    label_dataset,
+    phases_from_truth,
+    qa_violations,
+    states_from_phases,
+)
+from ehil.vocabulary import episode_format as fmt
 
 
 def test_phases_from_truth_on_a_hand_made_pour():

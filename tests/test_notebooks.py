@@ -1,11 +1,10 @@
 """The notebooks run top to bottom on a real (smoke) labelled dataset."""
 
 import nbformat
+from conftest import ROOT
 from nbclient import NotebookClient
 
 from ehil.data.label import label_dataset
-
-from conftest import ROOT
 
 
 def test_explore_dataset_notebook_executes(dataset, tmp_path, monkeypatch):
@@ -18,7 +17,8 @@ def test_explore_dataset_notebook_executes(dataset, tmp_path, monkeypatch):
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
     assert not [o for o in outputs if o.output_type == "error"]
     text = "".join(o.get("text", "") + str(o.get("data", {}).get("text/plain", "")) for o in outputs)
-    import json, math
+    import json
+    import math
 
     stats = json.loads((lab / "deploy_stats.json").read_text())
     assert f"approaching velocity {math.degrees(stats['omega_approach']):.1f} deg/s" in text

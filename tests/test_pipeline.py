@@ -7,11 +7,10 @@ import sys
 
 import pytest
 import yaml
+from conftest import ROOT
 from omegaconf import OmegaConf
 
 from ehil.config import compose
-
-from conftest import ROOT
 
 STAGES = ("episodes", "ingest", "label", "train_phase", "train_state", "train_action", "train_bc", "evaluate_offline",
           "tune_lambda", "evaluate_online", "export", "explain")
@@ -55,8 +54,8 @@ def test_repro_produces_the_labelled_dataset(repro):
     train = labels[labels.split == "train"]
     assert offline["frames"] == {"train": int((train.frame % 4 == 0).sum()), "test": int((labels.split == "test").sum())}
     # BC's target (the tilt some frames ahead) comes from every frame of the pour, not from the subsample
+    from ehil.data.label import add_tilt_ahead
     from ehil.models import io
-    from ehil.training.data import add_tilt_ahead
 
     horizon = io.load(proj / "models/bc/model.pt")[1]["horizon_frames"]
     ahead = add_tilt_ahead(labels, horizon)
@@ -73,6 +72,8 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     proj, _, _, _ = repro
     tuning = yaml.safe_load((proj / "metrics/tune_lambda.json").read_text())
     assert tuning["lambda"] in (0.0, 0.2, 0.4) and set(tuning["grid"]) == {"0", "0.2", "0.4"}
+    # the choice is a stage output beside the networks, what evaluation and export read
+    assert yaml.safe_load((proj / "models/lambda.json").read_text())["lambda"] == tuning["lambda"]
     online = yaml.safe_load((proj / "metrics/online.json").read_text())
     trials = pd.read_csv(proj / "data/online/trials.csv")
     # smoke: 1 trial per scene, seen 18 + unseen 21, both methods on the same seeds
@@ -175,6 +176,7 @@ def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
     assert sorted(r.data.tags["method"] for r in jobs) == ["bc", "ehil"]
     ehil = next(r for r in jobs if r.data.tags["method"] == "ehil")
     assert "test_hierarchy2_accuracy" in ehil.data.metrics and "online_overall_success_rate" in ehil.data.metrics
+    assert ehil.data.metrics["lambda"] in (0.0, 0.2, 0.4)  # the job tunes lambda for its networks, as the pipeline does
     hierarchies = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{ehil.info.run_id}'")
     assert sorted(r.info.run_name for r in hierarchies) == ["train_action", "train_phase", "train_state"]
 

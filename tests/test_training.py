@@ -1,6 +1,7 @@
 """Lightning training of each hierarchy on a tiny labelled dataset."""
 
 import pandas as pd
+import pytest
 import torch
 from omegaconf import OmegaConf
 
@@ -9,8 +10,6 @@ from ehil.models import io
 from ehil.training import stages
 from ehil.training.data import PouringDataModule
 from ehil.training.modules import ClassifierModule
-
-import pytest
 
 
 @pytest.fixture(scope="module")

@@ -1,8 +1,7 @@
 # Online deployment (paper Section II-D): lambda for B(.), the safety constraints, the bundle.
-lambda: 0.2  # the paper's value; used when tune_lambda is not run (the pipeline uses its choice)
 alpha_quantile: 0.99  # acceleration limit = this quantile of the demonstrations' |d omega/dt|; null: M(.) alone
-tune:  # stage tune_lambda: replay demonstrations not trained on through F1/F2 with B(.)
-  grid: [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45]
+tune:  # stage tune_lambda: replay demonstrations not trained on through F1/F2 with B(.); writes models/lambda.json
+  grid: [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45]  # a fixed lambda: a grid of one, e.g. [0.2] (the paper's)
   splits: [test, heldout]
   trace_episodes: 2  # Fig. 8: state traces per lambda of this many episodes
 bundle_dir: bundle

@@ -1,8 +1,8 @@
 # Stage evaluate_online: closed-loop trials in the pouring world, from camera frames only.
+# The world renders at world.resolution (as recorded); the runtime resizes as ingest does.
 out_dir: data/online
 workers: 2
 seed: 50000  # trial t of scene s uses world seed seed + 100 s + t; EHIL and BC get the same trials
-world_resolution: [320, 240]  # rendered as recorded, then resized to the networks' input as ingest does
 videos_per_suite: 1  # annotated videos of the first trials of each suite and method
 success:  # the paper's Table II: seen scenes 17-20, unseen 21-24
   seen_scenes: [17, 18, 19, 20]

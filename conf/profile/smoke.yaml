@@ -34,7 +34,6 @@ deploy:
     grid: [0.0, 0.2, 0.4]
     trace_episodes: 1
 evaluate:
-  world_resolution: [160, 120]
   success:
     seen_scenes: [18]
     unseen_scenes: [21]

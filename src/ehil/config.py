@@ -39,6 +39,12 @@ def compose(overrides: list[str] | None = None, config_dir: str | Path | None = 
         return hydra_compose(config_name="config", overrides=list(overrides or []))
 
 
+def paths(cfg) -> dict[str, Path]:
+    """Where the stages read and write, from the config's folder keys (one place to look them up)."""
+    return {"dataset": Path(cfg.data.ingest.out_dir), "labels": Path(cfg.data.label.out_dir),
+            "models": Path(cfg.train.out_dir)}
+
+
 def to_dict(cfg) -> dict:
     return OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
 

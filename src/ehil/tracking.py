@@ -4,13 +4,15 @@ server through ``MLFLOW_TRACKING_URI``."""
 from __future__ import annotations
 
 import hashlib
+import json
 import os
+import re
 import socket
 import subprocess
 from contextlib import contextmanager
 from pathlib import Path
 
-from ehil.config import repo_root, to_dict
+from ehil.config import paths, repo_root, to_dict
 
 
 def tracking_uri(root: Path | None = None) -> str:
@@ -65,6 +67,53 @@ def digest_files(paths) -> str:
                     for chunk in iter(lambda: fh.read(1 << 20), b""):
                         h.update(chunk)
     return h.hexdigest()
+
+
+def data_hash(cfg) -> str:
+    """What a training read: the labels, the index and the frames (fingerprinted)."""
+    p = paths(cfg)
+    return digest_files([p["labels"] / "labels.parquet", p["dataset"] / "index.parquet", p["dataset"] / "frames.npy"])
+
+
+def write_metrics(stage: str, metrics: dict, json_default=None) -> Path:
+    """``metrics/<stage>.json``, the stage's DVC metrics file."""
+    path = Path("metrics") / f"{stage}.json"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(json.dumps(metrics, indent=2, default=json_default) + "\n")
+    return path
+
+
+def numbers(metrics: dict) -> dict:
+    """Every number in a nested metrics dict, flattened to MLflow metric names (a.b.c)."""
+    flat = flatten(metrics)
+    return {re.sub(r"[^\w./ -]", "_", k): float(v) for k, v in flat.items()
+            if isinstance(v, (int, float)) and not isinstance(v, bool)}
+
+
+def publish(stage: str, cfg, metrics: dict, *, metrics_name: str | None = None, data_hash: str | None = None,
+            scalars: dict | None = None, artifacts=(), metrics_artifact: str | None = None, inside=None,
+            json_default=None) -> str:
+    """The end of every stage that is not a training: ``metrics/<metrics_name>.json`` (default:
+    the stage's name) first (it is the
+    stage's result, kept whatever happens to the tracking server), then the stage's MLflow run
+    with the config, ``scalars`` (default: every number of ``metrics``), ``artifacts`` (paths,
+    or (path, folder) pairs) and the metrics as a JSON artefact. ``inside(run)`` does more in the
+    run (it may add to ``metrics``, which is then written again). Returns the run's id."""
+    import mlflow
+
+    name = metrics_name or stage
+    write_metrics(name, metrics, json_default)
+    with stage_run(stage, cfg, data_hash) as run:
+        if inside is not None:
+            inside(run)
+        mlflow.log_metrics(numbers(metrics) if scalars is None else scalars)
+        for a in artifacts:
+            path, folder = (a, None) if isinstance(a, (str, Path)) else a
+            mlflow.log_artifact(str(path), folder)
+        mlflow.log_dict(json.loads(json.dumps(metrics, default=json_default)), metrics_artifact or f"{name}.json")
+    if inside is not None:
+        write_metrics(name, metrics, json_default)
+    return run.info.run_id
 
 
 def _experiment_id(mlflow, name: str, root: Path) -> str:

@@ -1,1 +1,2 @@
-"""Data stages: the episode format and its validator, ingest, labels, and looking at episodes."""
+"""Data stages: ingest (validation against the episode format of ehil.vocabulary, quarantine,
+consolidation), labels, and looking at episodes. Nothing here needs the simulator."""

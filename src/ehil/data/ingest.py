@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ehil.data import episode_format as fmt
+from ehil.vocabulary import episode_format as fmt
+from ehil.vocabulary.scenes import scene_ids
 
 GT_PREFIX = "gt_"
 
@@ -149,9 +150,7 @@ def ingest(input_dir, out_dir, resolution=(128, 96), fps: float = 25.0, min_good
     if not paths:
         raise IngestError(f"{input_dir}: no episode folders (folders with {fmt.META} or {fmt.VIDEO}) found")
     if known_scenes is None:
-        from ehil.sim.scenes import load_scenes
-
-        known_scenes = sorted(load_scenes())
+        known_scenes = scene_ids()
     if out_dir.exists():
         shutil.rmtree(out_dir)
     out_dir.mkdir(parents=True)

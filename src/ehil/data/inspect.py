@@ -16,10 +16,8 @@ import numpy as np
 import pandas as pd
 
 from ehil.data.ingest import GT_PREFIX, load_frames
-from ehil.data.label import PHASE_NAMES
 from ehil.plotting import pyplot, save_figure
-
-PHASE_COLORS = ((200, 200, 200), (60, 170, 255), (255, 190, 60), (120, 220, 120))  # RGB
+from ehil.vocabulary import PHASE_COLORS, PHASE_NAMES
 
 
 def episode_view(dataset_dir, labels_dir, episode_id: str):

@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ehil.data import episode_format as fmt
 from ehil.data.ingest import GT_PREFIX
+from ehil.vocabulary import PHASE_NAMES
+from ehil.vocabulary import episode_format as fmt
 
-PHASE_NAMES = ("approaching", "pouring", "slowing down", "leaving")
 RETREAT_OMEGA = math.radians(0.5)  # rad/s; a slower backward drift is motor noise, not a retreat
 
 
@@ -260,3 +260,12 @@ def label_metrics(episodes: pd.DataFrame, labels: pd.DataFrame, n_states: int) -
         "phase_counts": {str(c): int((used.phase == c).sum()) for c in range(4)},
         "state_counts": {str(s): int((used.state == s).sum()) for s in range(n_states + 2)},
     }
+
+
+def add_tilt_ahead(labels: pd.DataFrame, horizon_frames: int) -> pd.DataFrame:
+    """BC's target: the tilt ``horizon_frames`` later in the same episode (the last tilt at the end).
+    The tilt now is plain to see in the frame; where the operator takes the cup next is the action."""
+    labels = labels.copy()
+    labels["tilt_ahead"] = (labels.sort_values("frame").groupby("episode_id").tilt
+                            .transform(lambda s: s.shift(-int(horizon_frames)).fillna(s.iloc[-1])))
+    return labels

@@ -12,7 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ehil.data import episode_format as fmt
+from ehil.vocabulary import episode_format as fmt
+from ehil.vocabulary.scenes import scene_ids
 
 
 def main(argv=None) -> int:
@@ -20,15 +21,13 @@ def main(argv=None) -> int:
     ap.add_argument("root", type=Path, help="a folder of episode folders (or one episode folder)")
     ap.add_argument("--fps", type=float, default=25.0)
     args = ap.parse_args(argv)
-    from ehil.sim.scenes import load_scenes
-
     paths = fmt.find_episodes(args.root)
     if not paths:
         print(f"{args.root}: no episode folders found", file=sys.stderr)
         return 1
     bad = 0
     for p in paths:
-        chk = fmt.validate_episode(p, known_scenes=sorted(load_scenes()), fps=args.fps)
+        chk = fmt.validate_episode(p, known_scenes=scene_ids(), fps=args.fps)
         if not chk.ok:
             bad += 1
             for problem in chk.problems:

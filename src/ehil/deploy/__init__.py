@@ -1,3 +1,2 @@
-"""Online deployment (paper Section II-D): transition determination B(.), safety
-constraints M(.), Algorithm 2's controller, the runtime that steps on camera frames,
-and the deployment bundle."""
+"""Deployment (paper Section II-D): the bundle a robot loads (the networks as torch.export
+programs and a checked manifest) and the runtime that steps a method of it on camera frames."""

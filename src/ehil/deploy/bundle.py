@@ -23,11 +23,23 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+import torch
+from torch.export import Dim
+
+from ehil.policy.methods import METHODS, get_method
+from ehil.vocabulary import FPS, PHASE_NAMES, PIXEL_MAX, PIXEL_MEAN, PIXEL_STD, state_names
+
 SCHEMA_VERSION = 1
 FORMAT = "ehil-deployment-bundle"
-MODEL_FILES = {"phase": "phase.pt2", "state": "state.pt2", "action": "action.pt2", "bc": "bc.pt2"}
-METHOD_MODELS = {"ehil": ("phase", "state", "action"), "bc": ("bc",)}
-MEAN, STD = 0.5, 0.25  # must match ehil.training.data.to_tensor (a test checks it)
+
+
+def model_file(name: str) -> str:
+    """The bundle's file of a network (phase, state, action, bc)."""
+    return f"{name}.pt2"
+
+
+def method_files(method) -> list[str]:
+    return [model_file(kind) for kind in get_method(method).networks]
 
 
 class BundleError(ValueError):
@@ -47,79 +59,31 @@ def manifest_digest(manifest: dict) -> str:
     return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
-def _export_modules(models_dir: Path, methods):
-    """The trained networks of ``methods`` wrapped to take preprocessed images and give outputs
-    in SI units; the number of states, the size of f(.) and BC's horizon."""
-    import torch
-    from torch import nn
-
-    from ehil.models import io
-
-    class Probabilities(nn.Module):
-        def __init__(self, net):
-            super().__init__()
-            self.net = net
-
-        def forward(self, x):
-            return torch.softmax(self.net(x), dim=-1)
-
-    class StateAndFeatures(nn.Module):
-        def __init__(self, net):
-            super().__init__()
-            self.net = net
-
-        def forward(self, x):
-            f = self.net.embed(x)
-            return torch.softmax(self.net.out(self.net.fc(f)), dim=-1), f
-
-    class Scaled(nn.Module):
-        def __init__(self, net, scale: float):
-            super().__init__()
-            self.net, self.scale = net, float(scale)
-
-        def forward(self, x):
-            return self.net(x) * self.scale
-
-    modules, info = {}, {"n_features": 0, "bc_horizon_s": 0.0}
-    if "ehil" in methods:
-        phase_net, _ = io.load(models_dir / "phase" / "model.pt")
-        state_net, sdoc = io.load(models_dir / "state" / "model.pt")
-        action_net, adoc = io.load(models_dir / "action" / "model.pt")
-        modules.update(phase=Probabilities(phase_net), state=StateAndFeatures(state_net),
-                       action=Scaled(action_net, float(adoc["output_scale"])))
-        info.update(n_states=int(sdoc["n_states"]), n_features=state_net.embed_features)
-    if "bc" in methods:
-        bc_net, bdoc = io.load(models_dir / "bc" / "model.pt")
-        modules["bc"] = Scaled(bc_net, float(bdoc["output_scale"]))
-        info.setdefault("n_states", int(bdoc["n_states"]))
-        info["bc_horizon_s"] = float(bdoc.get("horizon_s", 0.0))
-    return modules, info
-
-
-def write_bundle(out_dir, models_dir, limits, lam: float, resolution, fps: int = 25, extra: dict | None = None,
+def write_bundle(out_dir, models_dir, limits, lam: float | None, resolution, fps: int = FPS, extra: dict | None = None,
                  methods=("ehil", "bc")) -> Path:
     """Export the trained networks of ``models_dir`` for ``methods`` and write the manifest.
-    ``resolution`` is the networks' input (width, height); ``extra`` adds provenance and metrics."""
-    import torch
-    from torch.export import Dim
-
-    from ehil.data.label import PHASE_NAMES
-
+    ``resolution`` is the networks' input (width, height); ``lam`` B(.)'s lambda (None only for
+    methods that read none, such as BC alone); ``extra`` adds provenance and metrics."""
     out_dir, models_dir = Path(out_dir), Path(models_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    unknown = set(methods) - set(METHOD_MODELS)
-    if unknown or not methods:
-        raise ValueError(f"methods {sorted(methods)}: expected some of {sorted(METHOD_MODELS)}")
-    modules, info = _export_modules(models_dir, methods)
-    n_states, n_features, bc_horizon_s = info["n_states"], info["n_features"], info["bc_horizon_s"]
+    if not methods or set(methods) - set(METHODS):
+        raise ValueError(f"methods {sorted(methods)}: expected some of {sorted(METHODS)}")
+    if lam is None and any(get_method(m).uses_lambda for m in methods):
+        raise ValueError(f"methods {list(methods)}: a lambda for B(.) is needed (stage tune_lambda chooses it)")
+    exported, info = [], {}
+    for method in methods:
+        modules, minfo = get_method(method).export_modules(models_dir)
+        exported += modules
+        for k, v in minfo.items():
+            info.setdefault(k, v)
+    n_states = info["n_states"]
     w, h = (int(v) for v in resolution)
     batch = Dim("batch", min=1, max=4096)
-    image = torch.zeros(2, 3, h, w)
-    examples = {"phase": image, "state": image, "action": torch.zeros(2, n_features), "bc": image}
+    examples = {"image": torch.zeros(2, 3, h, w), "features": torch.zeros(2, info.get("n_features", 0))}
     files = {}
-    for name, module in modules.items():  # torch.export: a graph and its weights, no Python code
-        program = torch.export.export(module.eval(), (examples[name],), dynamic_shapes=({0: batch},))
-        path = out_dir / MODEL_FILES[name]
+    for e in exported:  # torch.export: a graph and its weights, no Python code
+        program = torch.export.export(e.module.eval(), (examples[e.example],), dynamic_shapes=({0: batch},))
+        path = out_dir / model_file(e.name)
         torch.export.save(program, path)
         files[path.name] = sha256(path)
     manifest = {
@@ -128,26 +92,17 @@ def write_bundle(out_dir, models_dir, limits, lam: float, resolution, fps: int =
         "n_states": n_states,
         "k": f"V_all / {n_states} (state width, a fraction 1/{n_states} of the target's capacity)",
         "k_fraction_of_capacity": 1.0 / n_states,
-        "lambda": float(lam),
+        "lambda": None if lam is None else float(lam),
         "fps": int(fps),
         "constraints": limits.to_dict(),
         "preprocessing": {
             "input": "uint8 array H x W x 3, BGR (as OpenCV gives camera frames)",
             "resize": [w, h], "interpolation": "cv2.INTER_AREA", "color_order": "RGB",
-            "scale": 1.0 / 255.0, "mean": MEAN, "std": STD, "layout": "NCHW float32",
+            "scale": 1.0 / PIXEL_MAX, "mean": PIXEL_MEAN, "std": PIXEL_STD, "layout": "NCHW float32",
         },
-        "classes": {"phase": list(PHASE_NAMES),
-                    "state": ["0 approaching", *[f"{s} pouring" for s in range(1, n_states)],
-                              f"{n_states} slowing down", f"{n_states + 1} leaving"]},
+        "classes": {"phase": list(PHASE_NAMES), "state": state_names(n_states)},
         "methods": list(methods),
-        "models": {name: doc for name, doc in {
-            "phase": {"file": MODEL_FILES["phase"], "input": "image batch", "output": "P(c), 4"},
-            "state": {"file": MODEL_FILES["state"], "input": "image batch",
-                      "output": f"P(s), {n_states + 2}; f(.), {n_features}"},
-            "action": {"file": MODEL_FILES["action"], "input": f"f(.), {n_features}", "output": "omega' rad/s"},
-            "bc": {"file": MODEL_FILES["bc"], "input": "image batch", "output": "theta rad, horizon_s ahead",
-                   "horizon_s": bc_horizon_s},
-        }.items() if name in modules},
+        "models": {e.name: e.doc for e in exported},
         "files": files,
         "torch_version": torch.__version__,
         **(extra or {}),
@@ -189,9 +144,9 @@ def read_manifest(path) -> dict:
         raise BundleError(f"{mf}: the manifest was changed after export (its digest does not match)")
     files = manifest.get("files") or {}
     methods = manifest.get("methods") or []
-    if not methods or set(methods) - set(METHOD_MODELS):
-        raise BundleError(f"{mf}: field 'methods' is {methods!r}, expected some of {sorted(METHOD_MODELS)}")
-    for name in (MODEL_FILES[m] for meth in methods for m in METHOD_MODELS[meth]):
+    if not methods or set(methods) - set(METHODS):
+        raise BundleError(f"{mf}: field 'methods' is {methods!r}, expected some of {sorted(METHODS)}")
+    for name in (f for meth in methods for f in method_files(meth)):
         if name not in files:
             raise BundleError(f"{mf}: field 'files' lists no checksum for {name}")
     for name, digest in files.items():
@@ -204,13 +159,11 @@ def read_manifest(path) -> dict:
 
 
 def load_bundle(path) -> Bundle:
-    import torch
-
     path = Path(path)
     manifest = read_manifest(path)
     models = {}
-    for name in (m for meth in manifest["methods"] for m in METHOD_MODELS[meth]):
-        fname = MODEL_FILES[name]
+    for name in (kind for meth in manifest["methods"] for kind in get_method(meth).networks):
+        fname = model_file(name)
         try:
             models[name] = torch.export.load(path / fname).module()
         except Exception as e:  # a checksum-verified file that still fails: another torch version

@@ -15,11 +15,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
+import torch
 
 from ehil.deploy.bundle import Bundle, load_bundle
-from ehil.deploy.constraints import SafetyLimits
-from ehil.deploy.controller import BcController, Decision, EhilController
+from ehil.policy.constraints import SafetyLimits
+from ehil.policy.controller import Decision
+from ehil.policy.methods import METHODS, get_method
 
 MIN_SIDE = 8
 
@@ -39,11 +42,8 @@ def check_frame(frame) -> None:
         raise FrameError(f"frame: {frame.shape[1]}x{frame.shape[0]} pixels is too small to read")
 
 
-def preprocess(frames_bgr: np.ndarray, prep: dict):
+def preprocess(frames_bgr: np.ndarray, prep: dict) -> torch.Tensor:
     """uint8 BGR frames (n, H, W, 3) -> the networks' float tensor, as the manifest specifies."""
-    import cv2
-    import torch
-
     w, h = prep["resize"]
     out = np.empty((len(frames_bgr), h, w, 3), np.uint8)
     for i, f in enumerate(frames_bgr):
@@ -55,48 +55,39 @@ def preprocess(frames_bgr: np.ndarray, prep: dict):
 
 
 class Runtime:
+    """A method of a bundle (``method``: its name in the registry) stepping on camera frames."""
+
     def __init__(self, bundle: Bundle, method: str = "ehil", lam: float | None = None, on_bad_frame: str = "raise"):
-        if method not in ("ehil", "bc"):
-            raise ValueError(f"method must be 'ehil' or 'bc', got {method!r}")
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
         if on_bad_frame not in ("raise", "hold"):
             raise ValueError(f"on_bad_frame must be 'raise' or 'hold', got {on_bad_frame!r}")
-        if method not in bundle.manifest["methods"]:
-            raise ValueError(f"{bundle.path}: the bundle holds {bundle.manifest['methods']}, not {method!r}")
+        self.method = get_method(method)
+        missing = [k for k in self.method.networks if k not in bundle.models]
+        if missing:  # a variant runs on its base method's networks
+            raise ValueError(f"{bundle.path}: the bundle holds {bundle.manifest['methods']} (networks "
+                             f"{sorted(bundle.models)}), not the {missing} that {method!r} needs")
         self.bundle = bundle
-        self.method = method
         self.on_bad_frame = on_bad_frame
         m = bundle.manifest
         self.limits = SafetyLimits.from_dict(m["constraints"])
         self.prep = m["preprocessing"]
-        self.lam = float(m["lambda"] if lam is None else lam)
-        fps = int(m.get("fps", 25))
-        self.controller = (EhilController(self.limits, self.lam, fps) if method == "ehil"
-                           else BcController(self.limits, fps, float(m["models"]["bc"].get("horizon_s", 0.0))))
+        self.controller = self.method.controller(self.limits, m, lam)
 
     @classmethod
     def load(cls, path, method: str = "ehil", lam: float | None = None, on_bad_frame: str = "raise") -> "Runtime":
         return cls(load_bundle(Path(path)), method, lam, on_bad_frame)
 
     def reset(self, theta0: float = 0.0, goal_ml: float | None = None, capacity_ml: float | None = None,
-              s_goal: int | None = None) -> None:
-        if self.method == "ehil":
-            self.controller.reset(theta0, s_goal=s_goal, goal_ml=goal_ml, capacity_ml=capacity_ml)
-        else:
-            self.controller.reset(theta0)
+              s_goal: int | None = None, lam: float | None = None) -> None:
+        """A new task: the goal as a volume (with the container's capacity) or as s_goal, and
+        lambda for this task (None: the runtime's, i.e. the bundle's unless the constructor said
+        otherwise). A method without a goal input or a lambda (BC) ignores them."""
+        self.controller.reset(theta0, s_goal=s_goal, goal_ml=goal_ml, capacity_ml=capacity_ml, lam=lam)
 
     def infer(self, frame: np.ndarray) -> dict:
         """The networks' raw outputs for one frame (no B(.), no M(.))."""
-        import torch
-
-        x = preprocess(frame[None], self.prep)
-        models = self.bundle.models
-        with torch.inference_mode():
-            if self.method == "bc":
-                return {"theta": float(models["bc"](x)[0])}
-            p_phase = models["phase"](x)[0].numpy()
-            p_state, f = models["state"](x)
-            omega = float(models["action"](f)[0])
-        return {"phase_probs": p_phase, "state_probs": p_state[0].numpy(), "omega": omega}
+        return self.method.infer(self.bundle.models, preprocess(frame[None], self.prep))
 
     def step(self, frame) -> Decision:
         try:
@@ -105,7 +96,4 @@ class Runtime:
             if self.on_bad_frame == "raise":
                 raise
             return self.controller.hold(str(e))
-        out = self.infer(frame)
-        if self.method == "bc":
-            return self.controller.decide(out["theta"])
-        return self.controller.decide(out["phase_probs"], out["state_probs"], out["omega"])
+        return self.method.decide(self.controller, self.infer(frame))

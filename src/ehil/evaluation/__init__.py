@@ -1,1 +1,2 @@
-"""Evaluation: offline (Table III) now; closed-loop success rates in the world later."""
+"""Evaluation: offline (Table III, ``offline``), lambda tuning on replayed demonstrations
+(``lambda_tuning``) and closed-loop success in the world (``online``: Tables II, IV and V)."""

@@ -8,35 +8,40 @@ Per lambda, over the replayed episodes:
 - skipped states: states the labels visit and B(.) never does;
 - lag: how long after the labels B(.) enters a state (seconds; negative when early).
 Small lambda accepts noise (premature transitions), large lambda lags and skips states.
+
+The choice is written beside the networks it was made for (``<models_dir>/lambda.json``, a
+DVC output of stage tune_lambda); the closed-loop evaluation, the export and the sweep read
+it from there (``read_tuned_lambda``), and the runtime takes it from the bundle's manifest.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import torch
 
-from ehil.deploy.constraints import SafetyLimits
-from ehil.deploy.controller import EhilController
+from ehil.data.ingest import load_frames
+from ehil.models import io
+from ehil.models.inference import predict
 from ehil.plotting import pyplot, save_figure
+from ehil.policy.constraints import SafetyLimits, limits_from_labels
+from ehil.policy.controller import EhilController
+from ehil.vocabulary import lambda_path, model_path
 
 
 def replay_probabilities(dataset_dir, labels_dir, models_dir, splits) -> pd.DataFrame:
     """Labels of the replayed episodes with F1's and F2's probabilities per frame."""
-    from ehil.data.ingest import load_frames
-    from ehil.evaluation.offline import predict
-    from ehil.models import io
-
     labels = pd.read_parquet(Path(labels_dir) / "labels.parquet")
     labels = labels[labels.split.isin(list(splits))].sort_values(["episode_id", "frame"]).reset_index(drop=True)
     if labels.empty:
         raise ValueError(f"{Path(labels_dir) / 'labels.parquet'}: no episodes in splits {list(splits)} to replay")
     frames = load_frames(dataset_dir)
     samples = labels["sample"].to_numpy()
-    phase_net, _ = io.load(Path(models_dir) / "phase" / "model.pt")
-    state_net, _ = io.load(Path(models_dir) / "state" / "model.pt")
+    phase_net, _ = io.load(model_path(models_dir, "phase"))
+    state_net, _ = io.load(model_path(models_dir, "state"))
     p_phase = torch.softmax(torch.from_numpy(predict(phase_net, frames, samples)), 1).numpy()
     p_state = torch.softmax(torch.from_numpy(predict(state_net, frames, samples)), 1).numpy()
     labels["p_phase"] = list(p_phase)
@@ -127,3 +132,40 @@ def plot_traces(replayed: pd.DataFrame, limits: SafetyLimits, grid, episodes, ou
         ax.legend(fontsize=6, ncol=6, loc="lower right")
     axes[-1, 0].set_xlabel("t (s)")
     return save_figure(fig, out)
+
+
+def write_tuned_lambda(models_dir, result: dict) -> Path:
+    """``<models_dir>/lambda.json``: the chosen lambda and what it was chosen on."""
+    path = lambda_path(models_dir)
+    doc = {"lambda": result["lambda"], "chosen_by": "tune_lambda: the highest agreement of B(.) with the labels "
+                                                    "on replayed demonstrations (ties: the smaller lambda)",
+           "episodes": result["episodes"], "grid": sorted(float(k) for k in result["grid"])}
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+    return path
+
+
+def read_tuned_lambda(models_dir) -> float:
+    """The lambda tune_lambda chose for the networks of ``models_dir``."""
+    path = lambda_path(models_dir)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no tuned lambda for these networks (run stage tune_lambda: dvc repro tune_lambda)")
+    try:
+        lam = json.loads(path.read_text())["lambda"]
+    except (json.JSONDecodeError, KeyError, TypeError) as e:
+        raise ValueError(f"{path}: field 'lambda' unreadable ({e})") from None
+    if not isinstance(lam, (int, float)) or not 0.0 <= float(lam) < 1.0:
+        raise ValueError(f"{path}: field 'lambda' is {lam!r}, expected a number in [0, 1)")
+    return float(lam)
+
+
+def tune_and_write(cfg, models_dir) -> tuple[dict, pd.DataFrame, pd.DataFrame, SafetyLimits]:
+    """Stage tune_lambda's work for the networks of ``models_dir`` (the pipeline's, or a sweep
+    job's): replay, choose, write ``lambda.json``. Returns the result, the per-episode table,
+    the replayed frames and the limits."""
+    tune = cfg.deploy.tune
+    labels_dir, dataset_dir = Path(cfg.data.label.out_dir), Path(cfg.data.ingest.out_dir)
+    limits = limits_from_labels(labels_dir, cfg.deploy.alpha_quantile)
+    replayed = replay_probabilities(dataset_dir, labels_dir, models_dir, list(tune.splits))
+    result, per_episode = tune_lambda(replayed, limits, [float(v) for v in tune.grid])
+    write_tuned_lambda(models_dir, result)
+    return result, per_episode, replayed, limits

@@ -13,40 +13,29 @@ the networks see what they were trained on; only the video compression is skippe
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+import tempfile
+from dataclasses import asdict
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import torch
+from tqdm import tqdm
 
+from ehil.config import to_dict
+from ehil.deploy.bundle import load_bundle, read_manifest, write_bundle
+from ehil.deploy.runtime import Runtime
+from ehil.evaluation.lambda_tuning import read_tuned_lambda
 from ehil.plotting import pyplot, save_figure
-from ehil.sim.world import SPILL_CAUSES, Addition, Perturbations, PouringWorld, ResetOptions
+from ehil.policy.constraints import limits_from_labels
+from ehil.policy.methods import get_method
+from ehil.rollout.trial import Trial, run_trial, write_trial_video
+from ehil.sim.scenes import get_scene
+from ehil.sim.world import SPILL_CAUSES, Addition, PhysicsConfig
+from ehil.vocabulary import CAMERA_RESOLUTION
 
 FAILURE_KINDS = (*SPILL_CAUSES, "underfill")
-
-
-@dataclass(frozen=True)
-class Trial:
-    suite: str
-    case: str
-    scene: int
-    seed: int
-    method: str
-    lam: float | None = None  # None: the bundle's lambda
-    initial_fill_ml: float = 0.0
-    additions: tuple = ()  # Addition
-    goal_ml: float | None = None
-    perturbations: tuple = ()  # names of Perturbations switched on
-    video: bool = False
-
-    @property
-    def trial_id(self) -> str:
-        lam = "" if self.lam is None else f"_lam{self.lam:g}"
-        return f"{self.suite}_{self.case}_s{self.scene:02d}_{self.seed}_{self.method}{lam}"
-
-    def options(self) -> ResetOptions:
-        return ResetOptions(initial_fill_ml=self.initial_fill_ml, additions=tuple(self.additions), goal_ml=self.goal_ml,
-                            perturbations=Perturbations.from_names(self.perturbations))
 
 
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -65,8 +54,6 @@ SUITES = ("success", "adaptability", "manipulability", "lambda")
 
 def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> list[Trial]:
     """The trials of the configured suites (``ev``: the ``evaluate`` config block), for ``methods``."""
-    from ehil.sim.scenes import get_scene
-
     base = int(ev.seed)
     seed = lambda scene, i: base + 100 * int(scene) + i  # noqa: E731 - the same trial for every method
     trials: list[Trial] = []
@@ -115,82 +102,20 @@ def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> lis
     return trials
 
 
-@dataclass
-class TrialResult:
-    record: dict
-    trace: pd.DataFrame = field(repr=False)
-    frames: list | None = field(default=None, repr=False)
-
-
-def run_trial(runtime, trial: Trial, physics=None, resolution=(320, 240), keep_frames: bool = False) -> TrialResult:
-    """One closed-loop pour: the world renders a frame, the runtime decides, the robot moves to
-    the commanded tilt, until the world says the pour is over (or its time limit)."""
-    world = PouringWorld(physics, resolution)
-    obs = world.reset(trial.scene, trial.seed, trial.options())
-    cap_ml = world.target.capacity * 1e6
-    if trial.lam is not None and runtime.method == "ehil":
-        runtime.controller.lam = float(trial.lam)
-    runtime.reset(goal_ml=trial.goal_ml, capacity_ml=cap_ml)
-    rows, frames = [], []
-    while not obs.done:
-        d = runtime.step(obs.frame)
-        if keep_frames:
-            frames.append(obs.frame)
-        truth = obs.truth
-        row = {"step": d.step, "t": d.t, "phase": d.phase, "state": d.state, "omega": d.omega, "theta": d.theta,
-               "omega_model": d.omega_model, "theta_model": d.theta_model, "phase_candidate": d.phase_candidate,
-               "state_candidate": d.state_candidate, "held": d.held, "rules": "; ".join(d.rules),
-               "true_target_ml": truth.target_ml, "true_outflow_ml_s": truth.outflow_ml_s,
-               "true_spilled_ml": truth.spilled_ml}
-        for name, probs in (("p_phase", d.phase_probs), ("p_state", d.state_probs)):
-            for i, p in enumerate(probs or ()):
-                row[f"{name}_{i}"] = p
-        rows.append(row)
-        obs = world.step((d.theta - world.theta) / world.dt)  # the robot tracks the commanded tilt
-    out = world.outcome()
-    trace = pd.DataFrame(rows)
-    trace.insert(0, "trial_id", trial.trial_id)
-    states = [int(s) for s in trace.state.dropna().unique()] if runtime.method == "ehil" else []
-    record = {
-        "trial_id": trial.trial_id, "suite": trial.suite, "case": trial.case, "scene": trial.scene,
-        "seed": trial.seed, "method": trial.method,
-        "lambda": runtime.controller.lam if runtime.method == "ehil" else None,
-        "goal_ml": trial.goal_ml, "initial_fill_ml": trial.initial_fill_ml,
-        "added_ml": float(sum(a.volume_ml for a in trial.additions)),
-        "perturbations": " ".join(trial.perturbations),
-        "s_goal": getattr(runtime.controller, "s_goal", None) if runtime.method == "ehil" else None,
-        "success": bool(out["success"]), "final_ml": out["final_ml"], "capacity_ml": out["capacity_ml"],
-        "fill_fraction": out["fill_fraction"], "spilled_ml": out["spilled_ml"],
-        "failure_causes": ",".join(out["failure_causes"]), "duration_s": float(world.t), "steps": len(trace),
-        "held_steps": int(trace.held.sum()) if len(trace) else 0,
-        "states_visited": " ".join(str(s) for s in states),
-        **{f"spilled_{c}_ml": v for c, v in out["spilled_by_cause_ml"].items()},
-    }
-    return TrialResult(record, trace, frames if keep_frames else None)
-
-
 # --- parallel execution ---------------------------------------------------------------------
 _WORKER: dict = {}
 
 
 def _init_worker(bundle_dir: str, physics, resolution) -> None:
-    import torch
-
-    from ehil.deploy.bundle import load_bundle
-    from ehil.deploy.runtime import Runtime
-
     torch.set_num_threads(1)  # one trial per core
     bundle = load_bundle(bundle_dir)
     _WORKER.update(runtimes={m: Runtime(bundle, m) for m in bundle.manifest["methods"]}, physics=physics,
-                   resolution=resolution,
-                   lam=float(bundle.manifest["lambda"]))
+                   resolution=resolution)
 
 
 def _run_one(args):
     trial, video_dir = args
     rt = _WORKER["runtimes"][trial.method]
-    if rt.method == "ehil":
-        rt.controller.lam = _WORKER["lam"]
     res = run_trial(rt, trial, _WORKER["physics"], _WORKER["resolution"], keep_frames=bool(trial.video and video_dir))
     if res.frames:
         path = Path(video_dir) / f"{trial.trial_id}.mp4"
@@ -199,14 +124,10 @@ def _run_one(args):
     return res.record, res.trace
 
 
-def run_trials(bundle_dir, trials: list[Trial], physics=None, resolution=(320, 240), workers: int = 2,
+def run_trials(bundle_dir, trials: list[Trial], physics=None, resolution=CAMERA_RESOLUTION, workers: int = 2,
                video_dir=None, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
     """All trials, in parallel on ``workers`` processes, with a progress bar. Returns the per-trial
     records and the per-step traces (every decision, with its probabilities and rules)."""
-    from multiprocessing import get_context
-
-    from tqdm import tqdm
-
     if video_dir:
         Path(video_dir).mkdir(parents=True, exist_ok=True)
     jobs = [(t, str(video_dir) if video_dir else None) for t in trials]
@@ -231,25 +152,19 @@ def run_trials(bundle_dir, trials: list[Trial], physics=None, resolution=(320, 2
     return pd.DataFrame(records), pd.concat(traces, ignore_index=True) if traces else pd.DataFrame()
 
 
-def evaluate_models(cfg, models_dir, labels_dir, lam: float, trials: list[Trial], methods=("ehil", "bc"),
+def evaluate_models(cfg, models_dir, labels_dir, trials: list[Trial], methods=("ehil", "bc"),
                     video_dir=None, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     """The trials run by a bundle exported from ``models_dir`` with the code of the `export` stage
-    (into a temporary folder), so what is evaluated is what is shipped. Returns the records,
+    (into a temporary folder), so what is evaluated is what is shipped: with the lambda that
+    tune_lambda chose for these networks (``<models_dir>/lambda.json``). Returns the records,
     the traces and the bundle's file checksums."""
-    import tempfile
-
-    from ehil.config import to_dict
-    from ehil.deploy.bundle import read_manifest, write_bundle
-    from ehil.deploy.constraints import limits_from_labels
-    from ehil.sim.world import PhysicsConfig
-
     limits = limits_from_labels(labels_dir, cfg.deploy.alpha_quantile)
+    lam = read_tuned_lambda(models_dir) if any(get_method(m).uses_lambda for m in methods) else None
     ev = cfg.evaluate
     with tempfile.TemporaryDirectory() as tmp:
-        write_bundle(tmp, models_dir, limits, lam, cfg.data.ingest.resolution, int(cfg.data.ingest.fps),
-                     methods=methods)
+        write_bundle(tmp, models_dir, limits, lam, cfg.data.ingest.resolution, int(cfg.data.ingest.fps), methods=methods)
         files = read_manifest(tmp)["files"]
-        records, traces = run_trials(tmp, trials, PhysicsConfig(**to_dict(cfg.world.physics)), ev.world_resolution,
+        records, traces = run_trials(tmp, trials, PhysicsConfig(**to_dict(cfg.world.physics)), cfg.world.resolution,
                                      int(ev.workers), video_dir, progress)
     return records, traces, files
 
@@ -314,8 +229,7 @@ def plot_success(records: pd.DataFrame, out: Path) -> Path:
     colors = {"ehil": "#1f77b4", "bc": "#d62728"}
     for ax, suites in zip(axes, (["success"], ["adaptability", "manipulability"], ["lambda"])):
         t = table[table.suite.isin(suites)]
-        labels = list(dict.fromkeys(f"{r.case}" if r.suite != "manipulability" else f"{r.case}"
-                                    for r in t.itertuples()))
+        labels = list(dict.fromkeys(str(c) for c in t.case))
         x = {c: i for i, c in enumerate(labels)}
         for j, (method, g) in enumerate(t.groupby("method")):
             xs = np.array([x[c] for c in g.case]) + (j - 0.5) * 0.35 * (t.method.nunique() > 1)
@@ -329,35 +243,3 @@ def plot_success(records: pd.DataFrame, out: Path) -> Path:
         ax.legend(fontsize=7)
     axes[0].set_ylabel("success rate (95 % CI)")
     return save_figure(fig, out)
-
-
-def write_trial_video(frames, trace: pd.DataFrame, record: dict, path: Path, scale: int = 2) -> Path:
-    """The trial as the camera saw it, with the decision of each step: phase, state, omega,
-    theta, the true fill, and the rule that fired."""
-    import cv2
-
-    from ehil.data.inspect import PHASE_COLORS
-    from ehil.data.label import PHASE_NAMES
-
-    h, w = frames[0].shape[:2]
-    size = (w * scale, h * scale + 46)
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 25, size)
-    if not writer.isOpened():
-        raise RuntimeError(f"{path}: OpenCV cannot write an mp4v video here")
-    cap = record["capacity_ml"]
-    for frame, row in zip(frames, trace.itertuples()):
-        img = cv2.resize(frame, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
-        band = np.full((46, w * scale, 3), 255, np.uint8)
-        if row.phase is not None and not (isinstance(row.phase, float) and math.isnan(row.phase)):
-            c = int(row.phase)
-            cv2.rectangle(band, (0, 0), (8, 45), PHASE_COLORS[c][::-1], -1)
-            line1 = f"{record['method']} t={row.t:5.2f}s c={c} {PHASE_NAMES[c]} s={int(row.state)}"
-        else:
-            line1 = f"{record['method']} t={row.t:5.2f}s"
-        line2 = f"w={math.degrees(row.omega):+.1f}deg/s th={math.degrees(row.theta):.1f}deg fill {100 * row.true_target_ml / cap:.0f}%"
-        line3 = (row.rules or "")[: 8 * scale * w // 50]
-        for i, text in enumerate((line1, line2, line3)):
-            cv2.putText(band, text, (12, 13 + 14 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
-        writer.write(np.concatenate([img, band], axis=0))
-    writer.release()
-    return path

@@ -17,23 +17,29 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pandas as pd
+import torch
 
-from ehil.explain.graph import LogicalGraph
+from ehil.data.ingest import ingest, load_frames
+from ehil.data.label import label_dataset
+from ehil.deploy.runtime import Runtime
+from ehil.explain.gradcam import explain_frames
 from ehil.explain.prediction import predict_success
+from ehil.models import io
+from ehil.models.inference import predict
 from ehil.plotting import pyplot, save_figure
+from ehil.rollout.trial import Trial, run_trial
+from ehil.sim.record import DemoSpec, record_demonstration
+from ehil.sim.scenes import get_scene
+from ehil.sim.world import Addition, Perturbations, PouringWorld, ResetOptions
+from ehil.vocabulary import FPS, PHASE_NAMES, model_path
 
 
 def record_task_demonstrations(tasks, repeats: int, seed: int, out_dir: Path, world_resolution, ingest_resolution,
                                physics, n_states: int, operators: int = 3, pipeline_seed: int = 0):
     """Record, ingest and label one demonstration per task and repeat (the rig's path for new data)."""
-    from ehil.data.ingest import ingest
-    from ehil.data.label import label_dataset
-    from ehil.sim.record import DemoSpec, record_demonstration
-    from ehil.sim.scenes import get_scene
-    from ehil.sim.world import Perturbations, ResetOptions
-
     episodes = out_dir / "episodes"
     rows = []
     for r in range(int(repeats)):
@@ -55,13 +61,7 @@ def record_task_demonstrations(tasks, repeats: int, seed: int, out_dir: Path, wo
 
 
 def prediction_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path, physics) -> tuple[dict, pd.DataFrame]:
-    import torch
 
-    from ehil.data.ingest import load_frames
-    from ehil.deploy.runtime import Runtime
-    from ehil.evaluation.offline import predict
-    from ehil.evaluation.online import Trial, run_trial
-    from ehil.models import io
 
     ex = cfg.explain
     n = int(cfg.data.label.n_states)
@@ -71,8 +71,8 @@ def prediction_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path
                                        pipeline_seed=int(cfg.seed))
     labels = pd.read_parquet(out_dir / "labelled" / "labels.parquet")
     frames = load_frames(out_dir / "dataset")
-    phase_net, _ = io.load(models_dir / "phase" / "model.pt")
-    state_net, _ = io.load(models_dir / "state" / "model.pt")
+    phase_net, _ = io.load(model_path(models_dir, "phase"))
+    state_net, _ = io.load(model_path(models_dir, "state"))
     runtime = Runtime.load(bundle_dir)
     rows, graphs = [], {}
     for d in demos.itertuples():
@@ -96,7 +96,7 @@ def prediction_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path
         trial = Trial("prediction", d.episode_id, int(d.scene), int(ex.prediction.seed) + 7919 * (d.repeat + 1)
                       + int(d.scene), "ehil", initial_fill_ml=float(d.initial_fill_ml),
                       perturbations=tuple(task.get("perturbations", [])))
-        res = run_trial(runtime, trial, physics, tuple(cfg.evaluate.world_resolution))
+        res = run_trial(runtime, trial, physics, tuple(cfg.world.resolution))
         row.update(actual_success=res.record["success"], actual_failure=res.record["failure_causes"],
                    actual_fill=res.record["fill_fraction"])
         row["correct"] = bool(row["predicted_success"] == row["actual_success"])
@@ -142,26 +142,18 @@ def plot_prediction_sheet(graphs: dict, table: pd.DataFrame, n_states: int, out:
 
 
 def perturbation_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path, physics) -> tuple[dict, pd.DataFrame]:
-    import cv2
 
-    from ehil.data.label import PHASE_NAMES
-    from ehil.deploy.runtime import Runtime
-    from ehil.evaluation.online import Trial, run_trial
-    from ehil.explain.gradcam import explain_frames
-    from ehil.models import io
-    from ehil.sim.scenes import get_scene
-    from ehil.sim.world import Addition, Perturbations, PouringWorld
 
     ex = cfg.explain.perturbations
     n = int(cfg.data.label.n_states)
-    res_world = tuple(cfg.evaluate.world_resolution)
+    res_world = tuple(cfg.world.resolution)
     runtime = Runtime.load(bundle_dir)
     base_trial = Trial("perturbation", "none", int(ex.scene), int(ex.seed), "ehil")
     base = run_trial(runtime, base_trial, physics, res_world)
     commands = np.r_[base.trace.theta.to_numpy()]
     cap = get_scene(int(ex.scene)).container.capacity * 1e6
-    phase_net, _ = io.load(models_dir / "phase" / "model.pt")
-    state_net, _ = io.load(models_dir / "state" / "model.pt")
+    phase_net, _ = io.load(model_path(models_dir, "phase"))
+    state_net, _ = io.load(model_path(models_dir, "state"))
     prep = runtime.prep
     rows, summary = [], {}
     for case in ex.cases:
@@ -189,7 +181,7 @@ def perturbation_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Pa
         row = {"case": str(case), "steps": len(dec),
                "phase_changed_frac": float(changed[:, 0].mean()), "state_changed_frac": float(changed[:, 1].mean()),
                "raw_phase_changed_frac": float(changed[:, 2].mean()), "raw_state_changed_frac": float(changed[:, 3].mean()),
-               "first_change_t": float((np.argmax(changed[:, :2].any(1)) + 1) / 25) if changed[:, :2].any() else None,
+               "first_change_t": float((np.argmax(changed[:, :2].any(1)) + 1) / FPS) if changed[:, :2].any() else None,
                "graph_visited": " ".join(map(str, dict.fromkeys(int(s) for s in dec[:, 1]))),
                "closed_loop_success": closed.record["success"], "closed_loop_failure": closed.record["failure_causes"]}
         rows.append(row)
@@ -202,7 +194,7 @@ def perturbation_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Pa
             idx = idx[np.linspace(0, len(idx) - 1, int(ex.frames)).astype(int)]
         w, h = prep["resize"]
         rgb = [cv2.cvtColor(cv2.resize(frames[i], (w, h), interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB) for i in idx]
-        explain_frames(phase_net, state_net, np.stack(rgb), [f"{case} t={(i + 1) / 25:.2f}s" for i in idx],
+        explain_frames(phase_net, state_net, np.stack(rgb), [f"{case} t={(i + 1) / FPS:.2f}s" for i in idx],
                        out_dir / f"gradcam_{case}.png", list(cfg.explain.roi), PHASE_NAMES, n)
     table = pd.DataFrame(rows)
     summary = {r["case"]: {k: v for k, v in r.items() if k != "case"} for r in rows}

@@ -19,8 +19,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from ehil.models.inference import to_tensor
 from ehil.plotting import pyplot, save_figure
-
 
 MIN_CELLS = 6
 
@@ -110,7 +110,6 @@ def explain_frames(phase_net, state_net, frames_rgb: np.ndarray, titles, out: Pa
     """A sheet: per frame, F1's and F2's Grad-CAM on the whole frame and on the region of interest."""
     plt = pyplot()
 
-    from ehil.training.data import to_tensor
 
     rows = len(frames_rgb)
     fig, axes = plt.subplots(rows, 4, figsize=(12, 2.6 * rows), squeeze=False)

@@ -1,6 +1,6 @@
 """The logical graph of a pour: the sequence of (phase, state) nodes F1 and F2 went through,
 with the frame, time and probability of each transition, beside the desired graph of the
-task (from its initial state and goal state: ``ehil.deploy.transition.desired_states``, the
+task (from its initial state and goal state: ``ehil.policy.transition.desired_states``, the
 same function the controller's s_goal follows, so editing the graph to a new goal and setting
 s_goal are one operation).
 
@@ -10,16 +10,15 @@ over a recorded episode; rendered as a picture and as JSON.
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from ehil.data.label import PHASE_NAMES
-from ehil.deploy.transition import desired_states
 from ehil.plotting import pyplot, save_figure
+from ehil.policy.transition import desired_states
+from ehil.vocabulary import PHASE_COLORS, PHASE_NAMES
 
 LOW_PROBABILITY = 0.6  # a node whose state the model gave less than this on average is uncertain
 
@@ -136,21 +135,13 @@ class LogicalGraph:
                           for n in self.nodes],
                 "edges": [{**asdict(e), "low_probability": e.low_probability} for e in self.edges]}
 
-    def to_json(self, path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=2, default=float) + "\n")
-        return path
-
     # --- the picture --------------------------------------------------------------------------------
     def render(self, path, title: str | None = None) -> Path:
         """Desired graph (top row) and the pour's graph (bottom row): nodes coloured by phase with
         their entry time and mean probability; skipped desired states crossed out in red,
         uncertain nodes and low-probability transitions in orange, state-skipping arrows in red."""
         plt = pyplot()
-        from matplotlib.patches import Circle, FancyArrowPatch
-
-        from ehil.data.inspect import PHASE_COLORS
+        from matplotlib.patches import Circle, FancyArrowPatch  # after pyplot(): the Agg backend first
 
         n = self.n_states
         col = {s: i for i, s in enumerate(range(n + 2))}

@@ -24,8 +24,10 @@ def _at(trace: pd.DataFrame, step_index: int, cap: float) -> dict:
             "theta_deg": math.degrees(float(r.theta)), "fill": float(r.true_target_ml) / cap, "rule": str(r.rules)}
 
 
-def failure_trace(record: dict, trace: pd.DataFrame, n_states: int, spill_onset_ml: float = 0.25) -> dict:
-    """The logical graph of the trial and, in words, where it went wrong."""
+def failure_trace(record: dict, trace: pd.DataFrame, n_states: int,
+                  spill_onset_ml: float = 0.25) -> tuple[dict, LogicalGraph]:
+    """The trace (events and, in words, where it went wrong, with the graph as a dict) and the
+    trial's logical graph."""
     cap = float(record["capacity_ml"])
     s_goal = record.get("s_goal")
     s_goal = int(s_goal) if s_goal is not None and not (isinstance(s_goal, float) and math.isnan(s_goal)) else None

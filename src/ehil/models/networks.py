@@ -111,8 +111,12 @@ class StateNet(nn.Module):
         """f(.): the trunk and the shared FC layers."""
         return self.embed_fc(self.trunk(x))
 
+    def classify(self, features):
+        """F2's state logits from f(.) (what F2 adds on top of the features F3 shares)."""
+        return self.out(self.fc(features))
+
     def forward(self, x):
-        return self.out(self.fc(self.embed(x)))
+        return self.classify(self.embed(x))
 
     def init_from_phase(self, phase: PhaseNet) -> list[str]:
         """Start from F1's weights: the trunk, and F1's first FC layer where the shapes agree.

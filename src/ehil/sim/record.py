@@ -11,10 +11,11 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from ehil.data import episode_format as fmt
 from ehil.sim.scenes import get_scene
 from ehil.sim.teleop import Operator, Teleoperator
 from ehil.sim.world import PhysicsConfig, PouringWorld, ResetOptions
+from ehil.vocabulary import CAMERA_RESOLUTION
+from ehil.vocabulary import episode_format as fmt
 
 
 @dataclass(frozen=True)
@@ -70,7 +71,7 @@ def run_teleop(world: PouringWorld, spec: DemoSpec):
         result = world.step(omega)
 
 
-def record_demonstration(spec: DemoSpec, out_root: Path, resolution=(320, 240),
+def record_demonstration(spec: DemoSpec, out_root: Path, resolution=CAMERA_RESOLUTION,
                          physics: PhysicsConfig | None = None, codec: str = "mp4v") -> dict:
     """Write one episode folder; returns a summary row (episode, scene, frames, outcome)."""
     out = Path(out_root) / spec.episode_id
@@ -168,3 +169,15 @@ def record_demonstration_set(cfg, out_dir: Path | None = None, progress: bool = 
                 bar.update()
     bar.close()
     return pd.DataFrame(rows)
+
+
+def summarise_recordings(summary: pd.DataFrame, seen_scenes) -> dict:
+    """The demonstration set in figures: episodes, frames, the operator's success rate, its failures."""
+    seen = summary[summary.scene.isin(list(seen_scenes))]
+    return {
+        "episodes": int(len(summary)),
+        "frames": int(summary.frames.sum()),
+        "teleop_success_rate_seen": float(seen.success.mean()) if len(seen) else float("nan"),
+        "teleop_success_rate_all": float(summary.success.mean()),
+        "teleop_failures": {str(k): int(v) for k, v in summary.failure_causes[~summary.success].value_counts().items()},
+    }

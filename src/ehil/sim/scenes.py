@@ -1,14 +1,13 @@
-"""The paper's 34 scenes (Tables I and II), read from ``scenes.yaml``."""
+"""The paper's 34 scenes (Tables I and II) as the world builds them: the catalogue's entries
+(``ehil.vocabulary.scenes``) with their containers' geometry."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from importlib import resources
-
-import yaml
 
 from ehil.sim.geometry import ML, Container, make_container
+from ehil.vocabulary.scenes import catalogue
 
 
 @dataclass(frozen=True)
@@ -33,18 +32,11 @@ class Scene:
 
 @lru_cache(maxsize=1)
 def load_scenes() -> dict[int, Scene]:
-    text = resources.files("ehil.sim").joinpath("scenes.yaml").read_text()
-    entries = yaml.safe_load(text)["scenes"]
-    scenes = {}
-    for e in entries:
-        e = dict(e)
-        e.pop("capacity_ml", None)  # derived; written in the file for readers only
-        scenes[int(e["id"])] = Scene(**e)
-    return scenes
+    return {i: Scene(**e) for i, e in catalogue().items()}
 
 
 def get_scene(scene_id: int) -> Scene:
     scenes = load_scenes()
     if scene_id not in scenes:
-        raise KeyError(f"unknown scene {scene_id}: scenes are 1-{max(scenes)} (see ehil/sim/scenes.yaml)")
+        raise KeyError(f"unknown scene {scene_id}: scenes are 1-{max(scenes)} (see ehil/vocabulary/scenes.yaml)")
     return scenes[scene_id]

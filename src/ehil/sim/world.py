@@ -19,6 +19,7 @@ import numpy as np
 
 from ehil.sim.geometry import ML, Container, SourceCup
 from ehil.sim.scenes import Scene, get_scene
+from ehil.vocabulary import CAMERA_RESOLUTION
 
 G = 9.81
 SPILL_CAUSES = ("miss", "overflow", "dribble", "surge")
@@ -137,7 +138,7 @@ def rotate(theta: float, u: float, v: float) -> tuple[float, float]:
 class PouringWorld:
     """Closed-loop pouring bench. ``reset`` to a scene, then ``step(omega)`` at 25 Hz."""
 
-    def __init__(self, physics: PhysicsConfig | None = None, resolution=(320, 240), render: bool = True):
+    def __init__(self, physics: PhysicsConfig | None = None, resolution=CAMERA_RESOLUTION, render: bool = True):
         self.physics = physics or PhysicsConfig()
         self.render = render  # False: physics only (frames are None), for fast physics tests
         self.resolution = tuple(int(x) for x in resolution)

@@ -9,9 +9,8 @@ from pathlib import Path
 
 from ehil.config import load_params
 from ehil.plotting import pyplot, save_figure
-from ehil.tracking import stage_run
+from ehil.tracking import data_hash, stage_run, write_metrics
 from ehil.training.stages import STAGES, is_rank_zero
-from ehil.training.stages import data_hash as stages_data_hash
 
 
 def plot_curves(run_id: str, out: Path) -> Path | None:
@@ -38,12 +37,12 @@ def run_stage(name: str, argv=None) -> dict:
     import mlflow
 
     cfg = load_params(overrides=list(sys.argv[1:] if argv is None else argv))
-    data_hash = stages_data_hash(cfg)
+    read = data_hash(cfg)
     if not is_rank_zero():  # DDP's extra processes train, but neither log nor save
-        STAGES[name](cfg, data_hash, None)
+        STAGES[name](cfg, read, None)
         return {}
-    with stage_run(name, cfg, data_hash) as run:
-        net, trainer, model_file = STAGES[name](cfg, data_hash, run.info.run_id)
+    with stage_run(name, cfg, read) as run:
+        net, trainer, model_file = STAGES[name](cfg, read, run.info.run_id)
         metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
         metrics["epochs"] = int(trainer.current_epoch)
         mlflow.log_artifact(str(model_file), "model")
@@ -53,7 +52,6 @@ def run_stage(name: str, argv=None) -> dict:
         curves = plot_curves(run.info.run_id, model_file.parent / "training_curves.png")
         if curves:
             mlflow.log_artifact(str(curves))
-    Path("metrics").mkdir(exist_ok=True)
-    Path(f"metrics/{name}.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    write_metrics(name, metrics)
     print(json.dumps(metrics, indent=2))
     return metrics

@@ -16,24 +16,11 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from ehil.data.ingest import load_frames
+from ehil.data.label import add_tilt_ahead
+from ehil.models.inference import normalise
+from ehil.vocabulary import PIXEL_MAX, on_stride
 
 TARGETS = ("phase", "state", "omega", "tilt", "tilt_ahead")
-MEAN, STD = 0.5, 0.25  # frames are scaled to [0, 1], then to roughly zero mean and unit spread
-
-
-def add_tilt_ahead(labels: pd.DataFrame, horizon_frames: int) -> pd.DataFrame:
-    """BC's target: the tilt ``horizon_frames`` later in the same episode (the last tilt at the end).
-    The tilt now is plain to see in the frame; where the operator takes the cup next is the action."""
-    labels = labels.copy()
-    labels["tilt_ahead"] = (labels.sort_values("frame").groupby("episode_id").tilt
-                            .transform(lambda s: s.shift(-int(horizon_frames)).fillna(s.iloc[-1])))
-    return labels
-
-
-def to_tensor(frames_uint8: np.ndarray) -> torch.Tensor:
-    """(n, H, W, 3) uint8 RGB -> (n, 3, H, W) float, normalised as the networks expect."""
-    x = torch.from_numpy(np.ascontiguousarray(frames_uint8)).permute(0, 3, 1, 2).float()
-    return (x / 255.0 - MEAN) / STD
 
 
 class FrameDataset(Dataset):
@@ -48,7 +35,7 @@ class FrameDataset(Dataset):
         return len(self.frames)
 
     def __getitem__(self, i):
-        x = self.frames[i].permute(2, 0, 1).float() / 255.0
+        x = self.frames[i].permute(2, 0, 1).float() / PIXEL_MAX
         a = self.augment
         if a:  # torch's global generator: seeded by Lightning's seed_everything
             b = 1.0 + (float(torch.rand(())) * 2 - 1) * a.get("brightness", 0.0)
@@ -61,7 +48,7 @@ class FrameDataset(Dataset):
             if s:
                 dy, dx = torch.randint(-s, s + 1, (2,)).tolist()
                 x = torch.roll(x, (dy, dx), dims=(1, 2))
-        return (x - MEAN) / STD, self.targets[i]
+        return normalise(x), self.targets[i]
 
 
 class PouringDataModule(L.LightningDataModule):
@@ -89,7 +76,7 @@ class PouringDataModule(L.LightningDataModule):
         if self.phases is not None:
             rows = rows[rows.phase.isin(self.phases)]
         if stride > 1:
-            rows = rows[rows.frame % stride == 0]
+            rows = rows[on_stride(rows.frame, stride)]
         if rows.empty:
             raise ValueError(f"{self.labels_dir / 'labels.parquet'}: no frames in split {split!r} for target {self.target}")
         return rows

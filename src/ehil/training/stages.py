@@ -12,31 +12,30 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import os
 from pathlib import Path
 
 import lightning as L
 import numpy as np
 import torch
 from hydra.utils import instantiate
+from lightning.pytorch.callbacks import ModelCheckpoint
 from torch.utils.data import DataLoader, TensorDataset
 
-from ehil.config import to_dict
+from ehil import vocabulary
+from ehil.config import paths, to_dict
+from ehil.data.ingest import load_frames
 from ehil.models import io
-from ehil.training.data import PouringDataModule, to_tensor
+from ehil.models.inference import embed_frames
+from ehil.tracking import tracking_uri
+from ehil.training.data import PouringDataModule
 from ehil.training.modules import ClassifierModule, RegressionModule
 
 OMEGA_SCALE = 0.1  # rad/s: F3's outputs are O(1) in these units
 THETA_SCALE = 1.0  # rad
 
 
-def paths(cfg) -> dict:
-    return {"dataset": Path(cfg.data.ingest.out_dir), "labels": Path(cfg.data.label.out_dir),
-            "models": Path(cfg.train.out_dir)}
-
-
 def is_rank_zero() -> bool:
-    import os
-
     return all(int(os.environ.get(v, "0")) == 0 for v in ("RANK", "LOCAL_RANK", "NODE_RANK"))
 
 
@@ -47,16 +46,8 @@ def save_model(path, net, kind, cfg, **extra):
     return Path(path)
 
 
-def data_hash(cfg) -> str:
-    """What the training read: the labels, the index and the frames (fingerprinted)."""
-    from ehil.tracking import digest_files
-
-    p = paths(cfg)
-    return digest_files([p["labels"] / "labels.parquet", p["dataset"] / "index.parquet", p["dataset"] / "frames.npy"])
-
-
 def model_path(cfg, kind: str) -> Path:
-    return paths(cfg)["models"] / kind / "model.pt"
+    return vocabulary.model_path(paths(cfg)["models"], kind)
 
 
 def run_key(cfg, stage: str, data_hash: str) -> str:
@@ -82,17 +73,14 @@ def datamodule(cfg, target: str, phases=None, augment: bool = True) -> PouringDa
 def fit(cfg, stage: str, module: L.LightningModule, data, epochs: int, data_hash: str, run_id: str | None,
         fast_dev_run: bool = False) -> L.Trainer:
     """Train with the configured Trainer; resume from this stage's last checkpoint when one exists."""
-    from lightning.pytorch.callbacks import ModelCheckpoint
-
     ckpt_dir = Path(cfg.train.checkpoints_dir) / stage / run_key(cfg, stage, data_hash)
     callbacks = [] if fast_dev_run else [ModelCheckpoint(
         dirpath=ckpt_dir, filename="epoch{epoch:03d}", save_last=True, monitor="val_loss", save_top_k=1,
         auto_insert_metric_name=False)]
     logger = False
     if run_id is not None:
+        # Imported here: Lightning's MLFlowLogger reads MLFLOW_TRACKING_URI when it is imported.
         from lightning.pytorch.loggers import MLFlowLogger
-
-        from ehil.tracking import tracking_uri
 
         logger = MLFlowLogger(tracking_uri=tracking_uri(), run_id=run_id, experiment_name=cfg.mlflow.experiment)
     trainer = instantiate(cfg.trainer, max_epochs=int(epochs), callbacks=callbacks, logger=logger,
@@ -140,18 +128,8 @@ def train_state(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_ru
     return net, trainer, path
 
 
-@torch.no_grad()
-def embed_frames(state_net, frames: np.ndarray, batch: int = 512) -> torch.Tensor:
-    """f(.) of F2 over frames (uint8, NHWC), in eval mode: the features F3 trains on, computed once."""
-    state_net.eval()
-    out = [state_net.embed(to_tensor(frames[i:i + batch])) for i in range(0, len(frames), batch)]
-    return torch.cat(out) if out else torch.empty(0, state_net.embed_features)
-
-
 def action_features(cfg, state_net, split: str, stride: int):
     """(features, omega) for one split: frames of the action phases, through the frozen f(.)."""
-    from ehil.data.ingest import load_frames
-
     dm = datamodule(cfg, "omega", phases=list(cfg.train.action_phases), augment=False)
     rows = dm.rows(split, stride).sort_values("sample")
     frames = load_frames(paths(cfg)["dataset"])[rows["sample"].to_numpy()]

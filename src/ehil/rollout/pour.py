@@ -1,7 +1,7 @@
 """Pour with a deployment bundle in the pouring world and write an annotated video.
 
-    python -m ehil.deploy.pour --bundle bundle --scene 28 --goal-ml 90 --out pour.mp4
-    python -m ehil.deploy.pour --bundle bundle --scene 21 --method bc --out bc.mp4
+    python -m ehil.rollout.pour --bundle bundle --scene 28 --goal-ml 90 --out pour.mp4
+    python -m ehil.rollout.pour --bundle bundle --scene 21 --method bc --out bc.mp4
 
 Prints the outcome (success, final volume, spill by cause) and the states the controller
 went through; ``--trace trace.csv`` also writes every decision with its rules.
@@ -14,27 +14,30 @@ import json
 import sys
 from pathlib import Path
 
+import torch
+
+from ehil.deploy.bundle import BundleError
+from ehil.deploy.runtime import Runtime
+from ehil.policy.methods import METHODS
+from ehil.rollout.trial import Trial, run_trial, write_trial_video
+from ehil.vocabulary import CAMERA_RESOLUTION
+
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m ehil.deploy.pour", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m ehil.rollout.pour", description=__doc__.splitlines()[0])
     ap.add_argument("--bundle", default="bundle", help="deployment bundle directory (dvc repro export)")
-    ap.add_argument("--scene", type=int, required=True, help="scene 1-34 (src/ehil/sim/scenes.yaml)")
+    ap.add_argument("--scene", type=int, required=True, help="scene 1-34 (src/ehil/vocabulary/scenes.yaml)")
     ap.add_argument("--goal-ml", type=float, default=None, help="pour this much instead of filling up (EHIL)")
     ap.add_argument("--initial-ml", type=float, default=0.0, help="drink already in the target")
-    ap.add_argument("--method", choices=("ehil", "bc"), default="ehil")
+    ap.add_argument("--method", choices=sorted(METHODS), default="ehil")
     ap.add_argument("--lambda", dest="lam", type=float, default=None, help="override the bundle's lambda")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--resolution", type=int, nargs=2, default=(320, 240), metavar=("W", "H"))
+    ap.add_argument("--resolution", type=int, nargs=2, default=CAMERA_RESOLUTION, metavar=("W", "H"))
     ap.add_argument("--out", type=Path, default=None, help="annotated video (.mp4)")
     ap.add_argument("--trace", type=Path, default=None, help="every decision as CSV")
     args = ap.parse_args(argv)
 
-    import torch
-
     torch.set_num_threads(1)  # a control loop steps one frame at a time
-    from ehil.deploy.bundle import BundleError
-    from ehil.deploy.runtime import Runtime
-    from ehil.evaluation.online import Trial, run_trial, write_trial_video
 
     try:
         runtime = Runtime.load(args.bundle, args.method, args.lam)

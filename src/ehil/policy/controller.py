@@ -9,14 +9,13 @@ a transition, and which constraint M(.) clamped what.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from ehil.deploy.constraints import SafetyLimits, clamp, nearest_to_zero
-from ehil.deploy.transition import desired_states, determine, goal_state
-
-FPS = 25
+from ehil.policy.constraints import SafetyLimits, clamp, nearest_to_zero
+from ehil.policy.transition import desired_states, determine, goal_state
+from ehil.vocabulary import FPS, N_PHASES
 
 
 @dataclass
@@ -36,9 +35,6 @@ class Decision:
     rules: list = field(default_factory=list)  # why, in words
     held: bool = False  # a bad frame or model output: the robot held still
 
-    def as_dict(self) -> dict:
-        return asdict(self)
-
 
 class EhilController:
     """Algorithm 2. ``decide(P_phase, P_state, omega')`` -> Decision; ``reset`` before each task."""
@@ -48,15 +44,17 @@ class EhilController:
     def __init__(self, limits: SafetyLimits, lam: float, fps: int = FPS, s_goal: int | None = None):
         self.limits = limits
         self.n = limits.n_states
-        self.lam = float(lam)
+        self.default_lam = float(lam)
         self.dt = 1.0 / fps
         self.default_goal = self.n if s_goal is None else int(s_goal)
         self.reset()
 
     def reset(self, theta0: float = 0.0, s_goal: int | None = None, goal_ml: float | None = None,
-              capacity_ml: float | None = None) -> None:
+              capacity_ml: float | None = None, lam: float | None = None) -> None:
         """A new task from tilt ``theta0``; the goal as s_goal, or as a volume of a container;
-        neither: the controller's default goal (N, fill up, unless the constructor said otherwise)."""
+        neither: the controller's default goal (N, fill up, unless the constructor said otherwise).
+        ``lam``: B(.)'s lambda for this task; None: the constructor's (a task never inherits the last one's)."""
+        self.lam = self.default_lam if lam is None else float(lam)
         if goal_ml is not None:
             if capacity_ml is None:
                 raise ValueError("a goal volume needs the container's capacity")
@@ -99,7 +97,7 @@ class EhilController:
         step, t = self._advance()
         n = self.n
         # Phase: c = B(F1(o_t)).
-        pt = determine(phase_probs, self.phase, self.lam, n_classes=4)
+        pt = determine(phase_probs, self.phase, self.lam, n_classes=N_PHASES)
         if not pt.valid:
             rules.append("F1 output unusable: phase kept")
         elif pt.accepted:
@@ -177,7 +175,7 @@ class BcController:
         self.reset()
 
     def reset(self, theta0: float = 0.0, **_ignored) -> None:
-        """BC has no goal input: a goal volume or s_goal is ignored (its pours always fill up)."""
+        """BC has no goal input and no lambda: a goal volume, s_goal or lambda is ignored (its pours always fill up)."""
         self.theta = clamp(float(theta0), 0.0, self.limits.theta_max)
         self.step_count = 0
         self.phase = self.state = None

@@ -1,0 +1,65 @@
+"""One ablation job for a composed config (Hydra multirun: EHIL vs BC, seeds, variants): train
+the method, evaluate it offline, tune lambda for its networks as stage tune_lambda does, then
+closed loop on the success suite (seen and unseen scenes) of ``evaluate``.
+
+    python pipelines/experiment.py method=bc
+    python pipelines/experiment.py -m method=ehil,bc seed=0,1,2        # six jobs, one MLflow parent
+
+Each job is an MLflow run (its hierarchies nested inside it) under the sweep's parent
+run, with its own models, checkpoints and plots in the Hydra job folder. It reads the
+labelled dataset the DVC pipeline made (data.ingest.out_dir, data.label.out_dir).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import mlflow
+from omegaconf import DictConfig, OmegaConf
+
+from ehil.config import paths
+from ehil.evaluation.lambda_tuning import tune_and_write
+from ehil.evaluation.offline import evaluate_offline
+from ehil.evaluation.online import evaluate_models, plan_trials, summarise
+from ehil.policy.methods import get_method
+from ehil.tracking import child_run, data_hash, stage_run
+from ehil.training.stages import STAGES
+
+
+def closed_loop(cfg: DictConfig, method, p: dict, out_dir: Path) -> dict:
+    """The method's closed-loop success in the world, through an exported bundle."""
+    trials = plan_trials(cfg.evaluate, int(cfg.data.label.n_states), suites=("success",), methods=(method.name,))
+    records, _, _ = evaluate_models(cfg, p["models"], p["labels"], trials, methods=(method.name,))
+    records.to_csv(out_dir / "trials.csv", index=False)
+    return summarise(records)
+
+
+def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
+    method = get_method(str(cfg.method.name))
+    cfg = OmegaConf.merge(cfg, {"train": {"out_dir": str(out_dir / "models"),
+                                          "checkpoints_dir": str(out_dir / "checkpoints")}})
+    p = paths(cfg)
+    read = data_hash(cfg)
+    with stage_run(f"experiment {method.name} seed={cfg.seed}", cfg, read) as run:
+        mlflow.set_tags({"method": method.name, "seed": str(cfg.seed), "ehil.kind": "experiment"})
+        for name in method.training_stages:
+            with child_run(name) as child:
+                net, trainer, path = STAGES[name](cfg, read, child.info.run_id)
+                mlflow.log_artifact(str(path), "model")
+        metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], out_dir / "plots", methods=(method.name,),
+                                   train_stride=int(cfg.train.frame_stride))
+        flat = {f"{split}_{k}": v for split, row in metrics["table3"].items() for k, v in row.items()}
+        mlflow.log_metrics(flat)
+        for png in sorted((out_dir / "plots").glob("*.png")):
+            mlflow.log_artifact(str(png))
+        if method.uses_lambda:  # the same rule as the pipeline: lambda tuned for these networks
+            metrics["lambda"] = tune_and_write(cfg, p["models"])[0]["lambda"]
+            mlflow.log_metric("lambda", metrics["lambda"])
+        metrics["online"] = closed_loop(cfg, method, p, out_dir)
+        for group, r in metrics["online"].get("success", {}).get(method.name, {}).items():
+            if group in ("seen", "unseen", "overall"):
+                mlflow.log_metrics({f"online_{group}_success_rate": r["rate"], f"online_{group}_trials": r["trials"]})
+        (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        metrics["run_id"] = run.info.run_id
+    return metrics

@@ -1,0 +1,260 @@
+"""The methods, one object each (robomimic's algorithm registry): everything in which EHIL and
+the BC baseline differ, from the networks they train to the command they send. The runtime,
+the bundle, the evaluations and the sweep ask the method; none of them compares its name.
+
+    method = get_method("ehil")
+    method.networks                       # ("phase", "state", "action"): models/<kind>/model.pt
+    method.training_stages                # ("train_phase", "train_state", "train_action"), in order
+    method.export_modules(models_dir)     # the networks wrapped for the bundle (torch.export)
+    method.controller(limits, manifest)   # its control law (Algorithm 2 for EHIL)
+    method.infer(models, x)               # the bundle's networks on a preprocessed frame
+    method.decide(controller, outputs)    # ... and the command they lead to
+    method.predict_offline(nets, frames, samples)  # its predictions for Table III
+    method.table3(rows)                   # its columns of Table III
+
+A variant is a configuration of a method: a subclass (or the same class with other
+constructor arguments) registered under its own name with ``register``, and a
+``conf/method/<name>.yaml`` naming it. The paper's EHIL and BC stay registered as they are.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pandas as pd
+import torch
+from torch import nn
+
+from ehil.data.label import add_tilt_ahead
+from ehil.models import io
+from ehil.models.inference import predict
+from ehil.policy.constraints import SafetyLimits
+from ehil.policy.controller import BcController, Decision, EhilController
+from ehil.vocabulary import FPS, PHASE_NAMES, model_path
+
+
+# --- the networks as the bundle ships them: preprocessed images in, SI units out -------------
+class Probabilities(nn.Module):
+    """A classifier's softmax: F1's P(c)."""
+
+    def __init__(self, net):
+        super().__init__()
+        self.net = net
+
+    def forward(self, x):
+        return torch.softmax(self.net(x), dim=-1)
+
+
+class StateAndFeatures(nn.Module):
+    """F2's P(s) and f(.), the features F3 reads, from one pass of the trunk."""
+
+    def __init__(self, net):
+        super().__init__()
+        self.net = net
+
+    def forward(self, x):
+        f = self.net.embed(x)
+        return torch.softmax(self.net.classify(f), dim=-1), f
+
+
+class Scaled(nn.Module):
+    """A regression network's output in SI units (rad/s for F3, rad for BC)."""
+
+    def __init__(self, net, scale: float):
+        super().__init__()
+        self.net, self.scale = net, float(scale)
+
+    def forward(self, x):
+        return self.net(x) * self.scale
+
+
+@dataclass(frozen=True)
+class Exported:
+    """One network of a method as the bundle holds it."""
+
+    name: str  # phase, state, action, bc: also the bundle's file stem
+    module: nn.Module
+    example: str  # "image" or "features": what the exported program takes
+    doc: dict  # the manifest's description of it
+
+
+class Method:
+    """The interface; ``Ehil`` and ``Bc`` implement it."""
+
+    name: str
+    networks: tuple[str, ...]
+    training_stages: tuple[str, ...]
+    classifiers: dict = {}  # label column -> title: what it predicts as classes (confusion matrices)
+    ordinal: tuple[str, ...] = ()  # classifiers whose classes are ordered (errors to a neighbour counted)
+    uses_lambda: bool = False  # whether its control law reads B(.)'s lambda (tuned by stage tune_lambda)
+
+    def load_networks(self, models_dir) -> dict:
+        """kind -> (network in eval mode, its saved document)."""
+        return {kind: io.load(model_path(models_dir, kind)) for kind in self.networks}
+
+    def export_modules(self, models_dir) -> tuple[list[Exported], dict]:
+        raise NotImplementedError
+
+    def controller(self, limits: SafetyLimits, manifest: dict, lam: float | None = None):
+        raise NotImplementedError
+
+    def infer(self, models: dict, x) -> dict:
+        raise NotImplementedError
+
+    def decide(self, controller, outputs: dict) -> Decision:
+        raise NotImplementedError
+
+    def prepare_labels(self, labels: pd.DataFrame, nets: dict) -> pd.DataFrame:
+        """Targets that need every frame of a pour, added before the frames are subsampled."""
+        return labels
+
+    def predict_offline(self, nets: dict, frames, samples) -> dict:
+        raise NotImplementedError
+
+    def table3(self, rows: pd.DataFrame, nets: dict) -> dict:
+        """Its columns of Table III over one split's rows (with its predictions)."""
+        raise NotImplementedError
+
+    def per_scene(self, rows: pd.DataFrame, nets: dict) -> dict:
+        """The same for one scene's test rows."""
+        raise NotImplementedError
+
+    def trial_fields(self, controller, trace: pd.DataFrame) -> dict:
+        """What a closed-loop trial's record says of the method (lambda, goal state, states visited)."""
+        return {"lambda": None, "s_goal": None, "states_visited": ""}
+
+
+class Ehil(Method):
+    """The paper's EHIL: F1 the phase, F2 the state (initialised from F1), F3 omega from F2's
+    frozen f(.); online, B(.) with lambda, M(.) and Algorithm 2."""
+
+    name = "ehil"
+    networks = ("phase", "state", "action")
+    training_stages = ("train_phase", "train_state", "train_action")
+    classifiers = {"phase": "F1 phases", "state": "F2 states"}
+    ordinal = ("state",)
+    uses_lambda = True
+
+    def export_modules(self, models_dir):
+        nets = self.load_networks(models_dir)
+        (phase_net, _), (state_net, sdoc), (action_net, adoc) = (nets[k] for k in self.networks)
+        n_states, n_features = int(sdoc["n_states"]), state_net.embed_features
+        exported = [
+            Exported("phase", Probabilities(phase_net), "image",
+                     {"file": "phase.pt2", "input": "image batch", "output": f"P(c), {len(PHASE_NAMES)}"}),
+            Exported("state", StateAndFeatures(state_net), "image",
+                     {"file": "state.pt2", "input": "image batch", "output": f"P(s), {n_states + 2}; f(.), {n_features}"}),
+            Exported("action", Scaled(action_net, float(adoc["output_scale"])), "features",
+                     {"file": "action.pt2", "input": f"f(.), {n_features}", "output": "omega' rad/s"}),
+        ]
+        return exported, {"n_states": n_states, "n_features": n_features}
+
+    def controller(self, limits, manifest, lam=None):
+        return EhilController(limits, float(manifest["lambda"] if lam is None else lam), int(manifest.get("fps", FPS)))
+
+    def infer(self, models, x):
+        with torch.inference_mode():
+            p_phase = models["phase"](x)[0].numpy()
+            p_state, f = models["state"](x)
+            omega = float(models["action"](f)[0])
+        return {"phase_probs": p_phase, "state_probs": p_state[0].numpy(), "omega": omega}
+
+    def decide(self, controller, outputs):
+        return controller.decide(outputs["phase_probs"], outputs["state_probs"], outputs["omega"])
+
+    def predict_offline(self, nets, frames, samples):
+        (phase_net, _), (state_net, _), (action_net, adoc) = (nets[k] for k in self.networks)
+        phase_pred = predict(phase_net, frames, samples).argmax(1)
+        feats = torch.from_numpy(predict(state_net, frames, samples, fn=state_net.embed))  # f(.) once, for F2 and F3
+        with torch.no_grad():
+            state_pred = state_net.classify(feats).argmax(1).numpy()
+            omega_pred = action_net(feats).numpy() * float(adoc["output_scale"])
+        return {"phase_pred": phase_pred, "state_pred": state_pred, "omega_pred": omega_pred}
+
+    def action_phases(self, nets) -> list[int]:
+        return list(nets["action"][1].get("action_phases", [1, 2]))
+
+    def table3(self, d, nets):
+        act = d[d.phase.isin(self.action_phases(nets))]
+        return {"hierarchy1_accuracy": float((d.phase_pred == d.phase).mean()),
+                "hierarchy2_accuracy": float((d.state_pred == d.state).mean()),
+                "hierarchy3_mse": float(((act.omega_pred - act.omega) ** 2).mean()),
+                # The spread the MSE is to be read against: predicting the mean scores the variance.
+                "omega_variance": float(act.omega.var(ddof=0))}
+
+    def per_scene(self, g, nets):
+        return {"phase_accuracy": (g.phase_pred == g.phase).mean(), "state_accuracy": (g.state_pred == g.state).mean(),
+                "omega_mse": ((g.omega_pred - g.omega) ** 2)[g.phase.isin(self.action_phases(nets))].mean()}
+
+    def class_names(self, kind: str, nets) -> list[str]:
+        return list(PHASE_NAMES) if kind == "phase" else [str(s) for s in range(int(nets["state"][1]["n_states"]) + 2)]
+
+    def trial_fields(self, controller, trace):
+        states = [int(s) for s in trace.state.dropna().unique()]
+        return {"lambda": controller.lam, "s_goal": controller.s_goal, "states_visited": " ".join(map(str, states))}
+
+
+class Bc(Method):
+    """The behaviour-cloning baseline: one network, pixels to the tilt ``horizon_s`` ahead."""
+
+    name = "bc"
+    networks = ("bc",)
+    training_stages = ("train_bc",)
+
+    def export_modules(self, models_dir):
+        (bc_net, bdoc), = self.load_networks(models_dir).values()
+        horizon_s = float(bdoc.get("horizon_s", 0.0))
+        exported = [Exported("bc", Scaled(bc_net, float(bdoc["output_scale"])), "image",
+                             {"file": "bc.pt2", "input": "image batch", "output": "theta rad, horizon_s ahead",
+                              "horizon_s": horizon_s})]
+        return exported, {"n_states": int(bdoc["n_states"])}
+
+    def controller(self, limits, manifest, lam=None):
+        return BcController(limits, int(manifest.get("fps", FPS)), float(manifest["models"]["bc"].get("horizon_s", 0.0)))
+
+    def infer(self, models, x):
+        with torch.inference_mode():
+            return {"theta": float(models["bc"](x)[0])}
+
+    def decide(self, controller, outputs):
+        return controller.decide(outputs["theta"])
+
+    def prepare_labels(self, labels, nets):
+        # BC's target, the tilt some frames ahead, is looked up on every frame, before subsampling.
+        labels["tilt_target"] = add_tilt_ahead(labels, int(nets["bc"][1].get("horizon_frames", 0))).tilt_ahead
+        return labels
+
+    def predict_offline(self, nets, frames, samples):
+        bc_net, bdoc = nets["bc"]
+        return {"tilt_pred": predict(bc_net, frames, samples) * float(bdoc["output_scale"])}
+
+    def table3(self, d, nets):
+        return {"bc_mse": float(((d.tilt_pred - d.tilt_target) ** 2).mean()),
+                "theta_variance": float(d.tilt_target.var(ddof=0))}
+
+    def per_scene(self, g, nets):
+        return {"bc_mse": ((g.tilt_pred - g.tilt_target) ** 2).mean()}
+
+
+METHODS: dict[str, Method] = {}
+
+
+def register(method: Method) -> Method:
+    """Make a method (or a variant) known by its name: the config's ``method.name``."""
+    if method.name in METHODS:
+        raise ValueError(f"a method named {method.name!r} is already registered")
+    METHODS[method.name] = method
+    return method
+
+
+register(Ehil())
+register(Bc())
+
+
+def get_method(name) -> Method:
+    """The registered method of this name (a Method passes through)."""
+    if isinstance(name, Method):
+        return name
+    if name not in METHODS:
+        raise ValueError(f"method {name!r}: expected one of {sorted(METHODS)}")
+    return METHODS[name]
