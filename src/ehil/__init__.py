@@ -1,0 +1,1 @@
+"""ehil: Explainable Hierarchical Imitation Learning for robotic drink pouring (docs/architecture.md: the layers)."""
