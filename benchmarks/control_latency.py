@@ -1,6 +1,7 @@
 """Benchmark (not a test): latency of one control step (camera frame in, omega/theta out:
-preprocessing, the exported networks, B(.) and M(.)) for EHIL and BC, per profile, on one
-CPU core. Networks are untrained (random weights): the cost does not depend on the weights.
+preprocessing, the bundle's ONNX networks in ONNX Runtime on one thread, B(.) and M(.)) for
+EHIL and BC, per profile, on one CPU core. Networks are untrained (random weights): the cost
+does not depend on the weights. The last line is the figures as JSON.
 
     python benchmarks/control_latency.py [--steps 300] [--profiles default,paper]
 
@@ -10,15 +11,17 @@ At 25 Hz a step must fit in 40 ms.
 from __future__ import annotations
 
 import argparse
+import json
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+import onnxruntime
 import torch
 
 from ehil.config import compose, to_dict
-from ehil.deploy.bundle import write_bundle
+from ehil.deploy.export import write_bundle
 from ehil.deploy.runtime import Runtime
 from ehil.models import io
 from ehil.policy.constraints import SafetyLimits
@@ -46,10 +49,11 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--profiles", default="default,paper")
     args = ap.parse_args()
-    torch.set_num_threads(1)  # one core, as a robot's control process would get
-    print(f"torch {torch.__version__}, 1 thread; latency of Runtime.step(frame) per control step")
+    torch.set_num_threads(1)  # one core, as a robot's control process would get (the runtime's ONNX Runtime: 1 thread)
+    print(f"onnxruntime {onnxruntime.__version__}, 1 thread; latency of Runtime.step(frame) per control step")
     print(f"{'profile':<8} {'method':<6} {'camera':>9} {'network':>9} {'median ms':>10} {'p99 ms':>8} {'steps':>6}")
     rng = np.random.default_rng(0)
+    figures = {}
     for profile in args.profiles.split(","):
         with tempfile.TemporaryDirectory() as tmp:
             path, (w, h), (cw, ch) = bundle_for(profile, Path(tmp))
@@ -67,6 +71,9 @@ def main() -> None:
                     times.append(1e3 * (time.perf_counter() - t0))
                 print(f"{profile:<8} {method:<6} {cw:>4}x{ch:<4} {w:>4}x{h:<4} {np.median(times):>10.2f} "
                       f"{np.percentile(times, 99):>8.2f} {steps:>6}")
+                figures[f"{profile}_{method}"] = {"median_ms": round(float(np.median(times)), 3),
+                                                  "p99_ms": round(float(np.percentile(times, 99)), 3), "steps": steps}
+    print(json.dumps(figures))
 
 
 if __name__ == "__main__":

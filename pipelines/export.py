@@ -10,7 +10,8 @@ from pathlib import Path
 import mlflow
 
 from ehil.config import load_params, paths
-from ehil.deploy.bundle import load_bundle, write_bundle
+from ehil.deploy.bundle import load_bundle
+from ehil.deploy.export import write_bundle
 from ehil.evaluation.lambda_tuning import read_tuned_lambda
 from ehil.policy.constraints import limits_from_labels
 from ehil.tracking import data_hash, digest_files, git_commit, publish

@@ -11,7 +11,8 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ehil.deploy.bundle import BundleError, load_bundle, manifest_digest, write_bundle
+from ehil.deploy.bundle import BundleError, load_bundle, manifest_digest
+from ehil.deploy.export import write_bundle
 from ehil.deploy.runtime import FrameError, Runtime, preprocess
 from ehil.policy.constraints import SafetyLimits, acceleration_limit, clamp
 from ehil.policy.controller import BcController, EhilController
@@ -200,16 +201,26 @@ def test_bundle_round_trip_matches_the_trained_networks(tiny_bundle):
     bundle = load_bundle(tiny_bundle / "bundle")
     m = bundle.manifest
     assert m["n_states"] == N and m["lambda"] == 0.2 and m["constraints"]["alpha_max"] == 3.5
-    assert set(m["files"]) == {"phase.pt2", "state.pt2", "action.pt2", "bc.pt2"}
+    assert set(m["files"]) == {"phase.onnx", "state.onnx", "action.onnx", "bc.onnx"} and m["onnx_opset"] >= 17
     frame = np.random.default_rng(0).integers(0, 255, (120, 160, 3), dtype=np.uint8)  # BGR, camera size
     x = preprocess(frame[None], m["preprocessing"])
     import cv2
 
     rgb = cv2.cvtColor(cv2.resize(frame, (64, 48), interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB)
-    assert torch.allclose(x, to_tensor(rgb[None]), atol=1e-6)  # the same preprocessing as training
-    phase, _ = io.load(tiny_bundle / "models" / "phase" / "model.pt")
-    with torch.no_grad():
-        assert torch.allclose(bundle.models["phase"](x), torch.softmax(phase(x), -1), atol=1e-6)
+    assert np.allclose(x, to_tensor(rgb[None]).numpy(), atol=1e-6)  # the same preprocessing as training
+    nets = {k: io.load(tiny_bundle / "models" / k / "model.pt")[0] for k in ("phase", "state", "action", "bc")}
+    x = np.concatenate([x, -x])  # a batch of two
+    with torch.no_grad():  # ONNX Runtime gives what the torch networks give
+        t = torch.from_numpy(x)
+        f = nets["state"].embed(t)
+        want = {"phase": [torch.softmax(nets["phase"](t), -1)],
+                "state": [torch.softmax(nets["state"].classify(f), -1), f],
+                "action": [nets["action"](f) * 0.1], "bc": [nets["bc"](t) * 1.0]}
+    for name, outputs in want.items():
+        got = bundle.models[name](f.numpy() if name == "action" else x)
+        assert len(got) == len(outputs)
+        for g, w in zip(got, outputs):
+            assert np.abs(g - w.numpy()).max() < 1e-5, name
     rt = Runtime(bundle)
     d = rt.step(frame)
     assert len(d.phase_probs) == 4 and len(d.state_probs) == N + 2 and d.rules
@@ -224,10 +235,10 @@ def test_tampered_or_incompatible_bundles_are_refused(tiny_bundle, tmp_path):
         return dst
 
     b = copy()
-    data = bytearray((b / "phase.pt2").read_bytes())
+    data = bytearray((b / "phase.onnx").read_bytes())
     data[len(data) // 2] ^= 0xFF
-    (b / "phase.pt2").write_bytes(bytes(data))
-    with pytest.raises(BundleError, match=r"phase\.pt2: checksum mismatch"):
+    (b / "phase.onnx").write_bytes(bytes(data))
+    with pytest.raises(BundleError, match=r"phase\.onnx: checksum mismatch"):
         load_bundle(b)
     b = copy()
     m = json.loads((b / "manifest.json").read_text())
@@ -243,8 +254,8 @@ def test_tampered_or_incompatible_bundles_are_refused(tiny_bundle, tmp_path):
     with pytest.raises(BundleError, match="schema_version"):
         load_bundle(b)
     b = copy()
-    (b / "state.pt2").unlink()
-    with pytest.raises(BundleError, match=r"state\.pt2: missing"):
+    (b / "state.onnx").unlink()
+    with pytest.raises(BundleError, match=r"state\.onnx: missing"):
         load_bundle(b)
 
 

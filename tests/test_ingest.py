@@ -116,12 +116,32 @@ def _break(ep: Path, how: str) -> tuple[str, str]:
         meta["scene"] = 99
         meta_p.write_text(json.dumps(meta))
         return fmt.META, "scene"
+    if how == "nan_start_time":  # json writes and reads NaN and Infinity
+        meta["video_start_time"] = float("nan")
+        meta_p.write_text(json.dumps(meta))
+        return fmt.META, "video_start_time"
+    if how == "infinite_capacity":
+        meta["target_container"]["capacity_ml"] = float("inf")
+        meta_p.write_text(json.dumps(meta))
+        return fmt.META, "target_container.capacity_ml"
+    if how == "annotation_before_first_frame":
+        fmt.write_annotations(ep, 8, {-5: 0, 0: 0, 40: 1}, {0: 0, 40: 1})
+        return fmt.ANNOTATIONS, "phases"
+    if how == "empty_folder":
+        for p in ep.iterdir():
+            p.unlink()
+        return fmt.META, "-"
+    if how == "kinematics_only":
+        meta_p.unlink()
+        (ep / fmt.VIDEO).unlink()
+        return fmt.META, "-"
     raise ValueError(how)
 
 
 BREAKAGES = ["truncated_video", "unreadable_video", "nan_row", "missing_column", "non_monotonic_timestamps",
              "duplicated_timestamps", "other_frame_rate", "meta_says_other_fps", "kinematics_shorter_than_video",
-             "missing_meta", "malformed_meta", "meta_missing_field", "unknown_scene"]
+             "missing_meta", "malformed_meta", "meta_missing_field", "unknown_scene", "nan_start_time",
+             "infinite_capacity", "annotation_before_first_frame", "empty_folder", "kinematics_only"]
 
 
 @pytest.mark.parametrize("how", BREAKAGES)
@@ -174,6 +194,15 @@ def test_annotations_are_validated_and_carried_into_the_dataset(episodes_copy, t
     assert rec[eps[0].name]["annotations"]["phases"] == {0: 0, 40: 1, 150: 2, 170: 3}
     bad = [q for q in result.quarantined if q["episode"] == eps[1].name]
     assert bad and bad[0]["problems"][0]["file"] == fmt.ANNOTATIONS and bad[0]["problems"][0]["field"] == "phases"
+
+
+@pytest.mark.parametrize("where", ["same", "inside", "around"])
+def test_an_out_dir_overlapping_the_input_is_refused_before_anything_is_deleted(episodes_copy, where):
+    out = {"same": episodes_copy, "inside": episodes_copy / "dataset", "around": episodes_copy.parent}[where]
+    before = tree_digest(episodes_copy)
+    with pytest.raises(IngestError, match="overlaps the input folder"):
+        ingest(episodes_copy, out, (64, 48), workers=1, progress=False)
+    assert tree_digest(episodes_copy) == before
 
 
 def test_empty_input_is_a_clear_error(tmp_path):

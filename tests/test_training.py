@@ -77,19 +77,24 @@ def test_state_training_starts_from_phase_weights_and_action_training_leaves_f_u
     assert sum(p.numel() for p in action.parameters()) < sum(p.numel() for p in state.parameters())
 
 
-def test_a_stopped_training_resumes_from_its_last_checkpoint(train_cfg):
+def test_a_finished_training_run_again_trains_nothing_and_a_changed_one_starts_over(train_cfg):
     cfg = OmegaConf.merge(train_cfg, {"train": {"checkpoints_dir": train_cfg.train.checkpoints_dir + "_resume",
-                                                "epochs": {"phase": 1}}})
+                                                "epochs": {"phase": 2}}})
     _, first, _ = stages.train_phase(cfg)
-    steps_per_epoch = first.global_step
-    cfg2 = OmegaConf.merge(cfg, {"train": {"epochs": {"phase": 2}}})
-    _, second, _ = stages.train_phase(cfg2)
-    # Restored at the end of epoch 1: only the second epoch ran.
-    assert second.global_step == 2 * steps_per_epoch and second.current_epoch == 2
-    # Run again when finished: nothing trains, and the stage still reports its validation metrics.
-    _, third, _ = stages.train_phase(cfg2)
-    assert third.global_step == 2 * steps_per_epoch
-    assert {"val_loss", "val_acc"} <= set(third.callback_metrics)
+    steps_per_epoch = first.global_step // 2
+    # Run again when finished: nothing trains, and the stage still reports its train and validation metrics.
+    _, again, _ = stages.train_phase(cfg)
+    assert again.global_step == 2 * steps_per_epoch
+    assert {"val_loss", "val_acc", "train_loss", "train_acc"} <= set(again.callback_metrics)
+    assert float(again.callback_metrics["train_loss"]) == float(first.callback_metrics["train_loss"])
+    # Fewer epochs (a different cosine schedule): a new run, not a crash on the longer one's checkpoint.
+    _, fewer, _ = stages.train_phase(OmegaConf.merge(cfg, {"train": {"epochs": {"phase": 1}}}))
+    assert fewer.global_step == steps_per_epoch and fewer.current_epoch == 1
+    # Another hierarchy's epochs are not this one's run.
+    assert stages.run_key(cfg, "train_phase", "d") == stages.run_key(
+        OmegaConf.merge(cfg, {"train": {"epochs": {"state": 99}}}), "train_phase", "d")
+    assert stages.run_key(cfg, "train_phase", "d") != stages.run_key(
+        OmegaConf.merge(cfg, {"train": {"epochs": {"phase": 3}}}), "train_phase", "d")
 
 
 def test_training_is_reproducible_for_a_seed(train_cfg):

@@ -69,6 +69,20 @@ def digest_files(paths) -> str:
     return h.hexdigest()
 
 
+class TrackingError(RuntimeError):
+    """The MLflow store could not be reached or written; says which, and what was kept."""
+
+
+# MLflow retries an unreachable server 7 times with exponential backoff, minutes in all; a stage
+# should say so in seconds. MLFLOW_HTTP_REQUEST_* set in the environment win.
+BOUNDED_HTTP = {"MLFLOW_HTTP_REQUEST_MAX_RETRIES": "2", "MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR": "1",
+                "MLFLOW_HTTP_REQUEST_TIMEOUT": "20"}
+
+
+def _said(e: Exception) -> str:
+    return f"{type(e).__name__}: {' '.join(str(e).split())[:300]}"
+
+
 def data_hash(cfg) -> str:
     """What a training read: the labels, the index and the frames (fingerprinted)."""
     p = paths(cfg)
@@ -102,15 +116,20 @@ def publish(stage: str, cfg, metrics: dict, *, metrics_name: str | None = None, 
     import mlflow
 
     name = metrics_name or stage
-    write_metrics(name, metrics, json_default)
-    with stage_run(stage, cfg, data_hash) as run:
-        if inside is not None:
-            inside(run)
-        mlflow.log_metrics(numbers(metrics) if scalars is None else scalars)
-        for a in artifacts:
-            path, folder = (a, None) if isinstance(a, (str, Path)) else a
-            mlflow.log_artifact(str(path), folder)
-        mlflow.log_dict(json.loads(json.dumps(metrics, default=json_default)), metrics_artifact or f"{name}.json")
+    path = write_metrics(name, metrics, json_default)
+    try:
+        with stage_run(stage, cfg, data_hash) as run:
+            if inside is not None:
+                inside(run)
+            mlflow.log_metrics(numbers(metrics) if scalars is None else scalars)
+            for a in artifacts:
+                file, folder = (a, None) if isinstance(a, (str, Path)) else a
+                mlflow.log_artifact(str(file), folder)
+            mlflow.log_dict(json.loads(json.dumps(metrics, default=json_default)), metrics_artifact or f"{name}.json")
+    except Exception as e:  # noqa: BLE001 - the stage's results are kept; say so
+        what = str(e) if isinstance(e, TrackingError) else f"stage {stage}: MLflow: {_said(e)}"
+        raise TrackingError(f"{what}; the stage's outputs are kept and {path} is written: rerun the stage "
+                            f"(dvc repro {stage}) when the store is back") from e
     if inside is not None:
         write_metrics(name, metrics, json_default)
     return run.info.run_id
@@ -167,17 +186,25 @@ def stage_run(stage: str, cfg, data_hash: str | None = None):
     import mlflow
 
     root = repo_root()
-    mlflow.set_tracking_uri(tracking_uri(root))
-    params = to_dict(cfg)
-    exp_id = _experiment_id(mlflow, params.get("mlflow", {}).get("experiment", "ehil"), root)
-    tags = {"ehil.stage": stage, "dvc.stage": stage, "git.commit": git_commit(root),
-            "profile": str(params.get("profile", ""))}
-    if data_hash:
-        tags["data.hash"] = data_hash
-    parent = os.environ.get("EHIL_PARENT_RUN_ID") or _dvc_parent_run(mlflow, exp_id)
-    if parent:
-        tags["mlflow.parentRunId"] = parent
-    with mlflow.start_run(experiment_id=exp_id, run_name=stage, tags=tags) as run:
+    uri = tracking_uri(root)
+    for name, value in BOUNDED_HTTP.items():  # a user's own setting wins
+        os.environ.setdefault(name, value)
+    try:
+        mlflow.set_tracking_uri(uri)
+        params = to_dict(cfg)
+        exp_id = _experiment_id(mlflow, params.get("mlflow", {}).get("experiment", "ehil"), root)
+        tags = {"ehil.stage": stage, "dvc.stage": stage, "git.commit": git_commit(root),
+                "profile": str(params.get("profile", ""))}
+        if data_hash:
+            tags["data.hash"] = data_hash
+        parent = os.environ.get("EHIL_PARENT_RUN_ID") or _dvc_parent_run(mlflow, exp_id)
+        if parent:
+            tags["mlflow.parentRunId"] = parent
+        run = mlflow.start_run(experiment_id=exp_id, run_name=stage, tags=tags)
+    except Exception as e:  # noqa: BLE001 - any failure to reach the store, named
+        raise TrackingError(f"stage {stage}: the MLflow tracking store at {uri} cannot be used: "
+                            f"{_said(e)}") from e
+    with run:
         flat = {k: (str(v)[:500]) for k, v in flatten(params).items()}
         items = list(flat.items())
         for i in range(0, len(items), 100):  # MLflow takes at most 100 params a call

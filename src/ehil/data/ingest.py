@@ -19,10 +19,12 @@ from __future__ import annotations
 import json
 import shutil
 from dataclasses import dataclass
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from tqdm import tqdm
 
 from ehil.vocabulary import episode_format as fmt
 from ehil.vocabulary.scenes import scene_ids
@@ -139,20 +141,44 @@ def _load_episode(args):
 
 def ingest(input_dir, out_dir, resolution=(128, 96), fps: float = 25.0, min_good_episodes: int = 1,
            workers: int = 2, known_scenes=None, progress: bool = True) -> IngestResult:
-    from multiprocessing import get_context
-
-    from tqdm import tqdm
-
     input_dir, out_dir = Path(input_dir), Path(out_dir)
     if not input_dir.is_dir():
         raise IngestError(f"{input_dir}: input folder does not exist")
+    inp, out = input_dir.resolve(), out_dir.resolve()
+    if inp == out or inp in out.parents or out in inp.parents:  # before anything is deleted
+        raise IngestError(f"out_dir {out_dir} overlaps the input folder {input_dir}: ingest replaces its out_dir, "
+                          f"which would delete recordings; choose a folder outside the input")
     paths = fmt.find_episodes(input_dir)
     if not paths:
-        raise IngestError(f"{input_dir}: no episode folders (folders with {fmt.META} or {fmt.VIDEO}) found")
+        raise IngestError(f"{input_dir}: no episode folders (folders with {fmt.META} or {fmt.VIDEO}, or any folder) found")
     if known_scenes is None:
         known_scenes = scene_ids()
+    # Written beside out_dir and swapped in when complete: a failure (a full disk, an unwritable
+    # folder, a crash) leaves the last good dataset as it was and nothing that looks complete.
+    final, out_dir = out_dir, out_dir.with_name(out_dir.name + ".partial")
     if out_dir.exists():
         shutil.rmtree(out_dir)
+    try:
+        ingested, quarantined, offset = _write_dataset(out_dir, paths, input_dir, resolution, fps, known_scenes,
+                                                       workers, progress)
+        if final.exists():
+            shutil.rmtree(final)
+        out_dir.rename(final)
+    except OSError as e:
+        shutil.rmtree(out_dir, ignore_errors=True)
+        raise IngestError(f"writing the dataset failed: {e.strerror or e}"
+                          f"{f' ({e.filename})' if e.filename else ''}; {final} is as it was") from e
+    result = IngestResult(final, ingested, quarantined, offset)
+    if len(ingested) < min_good_episodes:
+        raise IngestError(f"only {len(ingested)} of {len(paths)} episodes under {input_dir} passed validation "
+                          f"(at least {min_good_episodes} needed); see {final / 'report.md'}")
+    return result
+
+
+def _write_dataset(out_dir: Path, paths, input_dir: Path, resolution, fps, known_scenes, workers: int,
+                   progress: bool):
+    """Validate, decode and write every episode into ``out_dir``; returns the ingested records,
+    the quarantined ones and the number of frames."""
     out_dir.mkdir(parents=True)
     resolution = tuple(int(v) for v in resolution)
     jobs = [(p, input_dir, resolution, fps, list(known_scenes)) for p in paths]
@@ -197,12 +223,9 @@ def ingest(input_dir, out_dir, resolution=(128, 96), fps: float = 25.0, min_good
     index.to_parquet(out_dir / "index.parquet", index=False)
     (out_dir / "episodes.json").write_text(json.dumps(ingested, indent=1, default=float) + "\n")
     (out_dir / "quarantine.json").write_text(json.dumps(quarantined, indent=1) + "\n")
-    result = IngestResult(out_dir, ingested, quarantined, offset)
-    (out_dir / "report.md").write_text(render_report(result, input_dir, resolution))
-    if len(ingested) < min_good_episodes:
-        raise IngestError(f"only {len(ingested)} of {len(paths)} episodes under {input_dir} passed validation "
-                          f"(at least {min_good_episodes} needed); see {out_dir / 'report.md'}")
-    return result
+    (out_dir / "report.md").write_text(render_report(IngestResult(out_dir, ingested, quarantined, offset), input_dir,
+                                                     resolution))
+    return ingested, quarantined, offset
 
 
 def _write_frames(npy_path: Path, raw_path: Path, shape) -> None:

@@ -1,49 +1,70 @@
-"""The deployment bundle: what a robot needs to run EHIL (and the BC baseline), loadable
-without this project's training stack.
+"""The deployment bundle: what a robot needs to run EHIL (and the BC baseline).
 
     bundle/
       manifest.json   schema version, N, k, lambda, constraints and velocities, image
-                      preprocessing, class names, SHA-256 of every file, git commit,
-                      data hash, offline and online metrics
-      phase.pt2       F1: image batch -> phase probabilities            (torch.export)
-      state.pt2       F2: image batch -> state probabilities, f(.)      (torch.export)
-      action.pt2      F3: f(.) -> omega in rad/s                        (torch.export)
-      bc.pt2          BC: image batch -> theta in rad                   (torch.export)
+                      preprocessing, class names, ONNX opset, SHA-256 of every file, git
+                      commit, data hash, offline and online metrics, optional signature
+      phase.onnx      F1: image batch -> phase probabilities
+      state.onnx      F2: image batch -> state probabilities, f(.)
+      action.onnx     F3: f(.) -> omega in rad/s
+      bc.onnx         BC: image batch -> theta in rad
 
-Loading checks the schema version, the manifest's own digest and every file's checksum
-before anything is deserialised, and refuses a bundle that fails with a BundleError that
-names the file. Networks are torch.export programs (graphs and tensors), not pickled
-Python objects.
+The networks are ONNX models (a protobuf of operators and tensors: no code, nothing pickled)
+run by ONNX Runtime; ``ehil.deploy.export`` writes them. Loading (threat model in
+docs/deployment.md) checks, before any network is parsed: the format and schema version,
+the manifest's digest, its signature when a key is configured (``EHIL_BUNDLE_KEY`` or
+``EHIL_BUNDLE_KEY_FILE``: an unsigned or wrongly signed bundle is then refused), that the
+folder holds exactly the files the manifest lists, the checksums of the files of the
+methods asked for (only those are read), and that lambda and every constraint lie within
+the robot's physical limits (``RobotLimits``). Each refusal is a BundleError naming the file
+and the field.
 """
 
 from __future__ import annotations
 
 import hashlib
+import hmac
 import json
+import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import torch
-from torch.export import Dim
+import numpy as np
+import onnxruntime as ort
 
 from ehil.policy.methods import METHODS, get_method
-from ehil.vocabulary import FPS, PHASE_NAMES, PIXEL_MAX, PIXEL_MEAN, PIXEL_STD, state_names
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: ONNX networks (1 held torch.export programs, which torch may unpickle)
 FORMAT = "ehil-deployment-bundle"
-
-
-def model_file(name: str) -> str:
-    """The bundle's file of a network (phase, state, action, bc)."""
-    return f"{name}.pt2"
-
-
-def method_files(method) -> list[str]:
-    return [model_file(kind) for kind in get_method(method).networks]
+MANIFEST = "manifest.json"
+KEY_ENV, KEY_FILE_ENV = "EHIL_BUNDLE_KEY", "EHIL_BUNDLE_KEY_FILE"
+SIGNATURE_ALGORITHM = "HMAC-SHA256"
 
 
 class BundleError(ValueError):
     pass
+
+
+@dataclass(frozen=True)
+class RobotLimits:
+    """The robot's physical limits; a bundle whose constraints leave them is refused.
+
+    Defaults: the paper's UR16e arm (Section II-A) with the source cup in its gripper: the
+    pouring tilt runs from upright (0) to the lip straight down at most (90 deg), and a wrist
+    joint turns at most 180 deg/s (pi rad/s, the UR16e's technical specifications)."""
+
+    theta_max: float = math.radians(90.0)  # rad
+    omega_max: float = math.pi  # rad/s
+
+
+def model_file(name: str) -> str:
+    """The bundle's file of a network (phase, state, action, bc)."""
+    return f"{name}.onnx"
+
+
+def method_files(method) -> list[str]:
+    return [model_file(kind) for kind in get_method(method).networks]
 
 
 def sha256(path: Path) -> str:
@@ -54,79 +75,101 @@ def sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+def _canonical(manifest: dict, leave_out: tuple[str, ...]) -> bytes:
+    body = {k: v for k, v in manifest.items() if k not in leave_out}
+    return json.dumps(body, sort_keys=True, separators=(",", ":")).encode()
+
+
 def manifest_digest(manifest: dict) -> str:
-    body = {k: v for k, v in manifest.items() if k != "manifest_digest"}
-    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    """SHA-256 of the manifest without its digest and signature: it detects accidents, not attacks
+    (anyone can recompute it); the signature is what an attacker without the key cannot forge."""
+    return hashlib.sha256(_canonical(manifest, ("manifest_digest", "signature"))).hexdigest()
 
 
-def write_bundle(out_dir, models_dir, limits, lam: float | None, resolution, fps: int = FPS, extra: dict | None = None,
-                 methods=("ehil", "bc")) -> Path:
-    """Export the trained networks of ``models_dir`` for ``methods`` and write the manifest.
-    ``resolution`` is the networks' input (width, height); ``lam`` B(.)'s lambda (None only for
-    methods that read none, such as BC alone); ``extra`` adds provenance and metrics."""
-    out_dir, models_dir = Path(out_dir), Path(models_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    if not methods or set(methods) - set(METHODS):
-        raise ValueError(f"methods {sorted(methods)}: expected some of {sorted(METHODS)}")
-    if lam is None and any(get_method(m).uses_lambda for m in methods):
-        raise ValueError(f"methods {list(methods)}: a lambda for B(.) is needed (stage tune_lambda chooses it)")
-    exported, info = [], {}
-    for method in methods:
-        modules, minfo = get_method(method).export_modules(models_dir)
-        exported += modules
-        for k, v in minfo.items():
-            info.setdefault(k, v)
-    n_states = info["n_states"]
-    w, h = (int(v) for v in resolution)
-    batch = Dim("batch", min=1, max=4096)
-    examples = {"image": torch.zeros(2, 3, h, w), "features": torch.zeros(2, info.get("n_features", 0))}
-    files = {}
-    for e in exported:  # torch.export: a graph and its weights, no Python code
-        program = torch.export.export(e.module.eval(), (examples[e.example],), dynamic_shapes=({0: batch},))
-        path = out_dir / model_file(e.name)
-        torch.export.save(program, path)
-        files[path.name] = sha256(path)
-    manifest = {
-        "format": FORMAT,
-        "schema_version": SCHEMA_VERSION,
-        "n_states": n_states,
-        "k": f"V_all / {n_states} (state width, a fraction 1/{n_states} of the target's capacity)",
-        "k_fraction_of_capacity": 1.0 / n_states,
-        "lambda": None if lam is None else float(lam),
-        "fps": int(fps),
-        "constraints": limits.to_dict(),
-        "preprocessing": {
-            "input": "uint8 array H x W x 3, BGR (as OpenCV gives camera frames)",
-            "resize": [w, h], "interpolation": "cv2.INTER_AREA", "color_order": "RGB",
-            "scale": 1.0 / PIXEL_MAX, "mean": PIXEL_MEAN, "std": PIXEL_STD, "layout": "NCHW float32",
-        },
-        "classes": {"phase": list(PHASE_NAMES), "state": state_names(n_states)},
-        "methods": list(methods),
-        "models": {e.name: e.doc for e in exported},
-        "files": files,
-        "torch_version": torch.__version__,
-        **(extra or {}),
-    }
-    manifest["manifest_digest"] = manifest_digest(manifest)
-    (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
-    return out_dir
+def signing_key() -> bytes | None:
+    """The configured key: ``EHIL_BUNDLE_KEY`` (the key itself) or ``EHIL_BUNDLE_KEY_FILE`` (a file
+    holding it); None when neither is set."""
+    if os.environ.get(KEY_ENV):
+        return os.environ[KEY_ENV].encode()
+    if os.environ.get(KEY_FILE_ENV):
+        path = Path(os.environ[KEY_FILE_ENV])
+        try:
+            key = path.read_bytes().strip()
+        except OSError as e:
+            raise BundleError(f"{path}: the signing key file ({KEY_FILE_ENV}) cannot be read: {e}") from None
+        if not key:
+            raise BundleError(f"{path}: the signing key file ({KEY_FILE_ENV}) is empty")
+        return key
+    return None
 
 
-@dataclass
-class Bundle:
-    path: Path
-    manifest: dict
-    models: dict  # name -> callable torch module
-
-    @property
-    def n_states(self) -> int:
-        return int(self.manifest["n_states"])
+def sign(manifest: dict, key: bytes) -> dict:
+    """The manifest's signature: an HMAC over everything but the signature (the checksums in it
+    cover the networks)."""
+    value = hmac.new(key, _canonical(manifest, ("signature",)), hashlib.sha256).hexdigest()
+    return {"algorithm": SIGNATURE_ALGORITHM, "value": value}
 
 
-def read_manifest(path) -> dict:
-    """The manifest of a bundle, checked (format, schema version, digest, file checksums)."""
+def check_signature(manifest: dict, key: bytes, where: Path) -> None:
+    sig = manifest.get("signature")
+    if not isinstance(sig, dict) or "value" not in sig:
+        raise BundleError(f"{where}: field 'signature' is missing; a signing key is configured, so only signed "
+                          f"bundles load (export with {KEY_ENV} or {KEY_FILE_ENV} set)")
+    if sig.get("algorithm") != SIGNATURE_ALGORITHM:
+        raise BundleError(f"{where}: field 'signature.algorithm' is {sig.get('algorithm')!r}, expected "
+                          f"{SIGNATURE_ALGORITHM!r}")
+    if not hmac.compare_digest(str(sig["value"]), sign(manifest, key)["value"]):
+        raise BundleError(f"{where}: field 'signature' does not match (signed with another key, or changed since)")
+
+
+def _number(value, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise BundleError(f"{where} is {value!r}, expected a finite number")
+    return float(value)
+
+
+def check_limits(manifest: dict, robot: RobotLimits, where: Path) -> None:
+    """lambda and the constraints within what B(.) and the robot allow, field by field."""
+    lam = manifest.get("lambda")
+    if lam is not None and not 0.0 <= _number(lam, f"{where}: field 'lambda'") < 1.0:
+        raise BundleError(f"{where}: field 'lambda' is {lam!r}, expected a lead in [0, 1)")
+    c = manifest.get("constraints")
+    if not isinstance(c, dict):
+        raise BundleError(f"{where}: field 'constraints' is missing")
+    theta_max = _number(c.get("theta_max"), f"{where}: field 'constraints.theta_max'")
+    if not 0.0 < theta_max <= robot.theta_max:
+        raise BundleError(f"{where}: field 'constraints.theta_max' is {theta_max:.4g} rad, outside the robot's "
+                          f"(0, {robot.theta_max:.4g}] rad")
+
+    def within(key, low, high, unit):
+        table = c.get(key)
+        if not isinstance(table, dict) or not table:
+            raise BundleError(f"{where}: field 'constraints.{key}' is {table!r}, expected a table of [low, high]")
+        for k, pair in table.items():
+            field = f"constraints.{key}.{k}"
+            if not isinstance(pair, (list, tuple)) or len(pair) != 2:
+                raise BundleError(f"{where}: field '{field}' is {pair!r}, expected [low, high]")
+            lo, hi = (_number(v, f"{where}: field '{field}'") for v in pair)
+            if not low <= lo <= hi <= high:
+                raise BundleError(f"{where}: field '{field}' is [{lo:.4g}, {hi:.4g}] {unit}, outside the robot's "
+                                  f"[{low:.4g}, {high:.4g}] {unit}")
+
+    within("omega_bounds_per_state", -robot.omega_max, robot.omega_max, "rad/s")
+    within("theta_bounds_per_phase", 0.0, theta_max, "rad")
+    for key in ("omega_approach", "omega_leave"):
+        if abs(_number(c.get(key), f"{where}: field 'constraints.{key}'")) > robot.omega_max:
+            raise BundleError(f"{where}: field 'constraints.{key}' is {c[key]:.4g} rad/s, beyond the robot's "
+                              f"{robot.omega_max:.4g} rad/s")
+    alpha = c.get("alpha_max")
+    if alpha is not None and not _number(alpha, f"{where}: field 'constraints.alpha_max'") > 0:
+        raise BundleError(f"{where}: field 'constraints.alpha_max' is {alpha!r}, expected a positive rad/s^2 or null")
+
+
+def read_manifest(path, methods=None, robot: RobotLimits | None = None, key: bytes | None = None) -> dict:
+    """The manifest of a bundle, checked (see the module's doc) for ``methods`` (default: all it
+    holds). ``key``: the signing key (default: the configured one, ``signing_key()``)."""
     path = Path(path)
-    mf = path / "manifest.json"
+    mf = path / MANIFEST
     if not mf.is_file():
         raise BundleError(f"{mf}: no manifest (is {path} a deployment bundle? `dvc repro export` writes one)")
     try:
@@ -142,31 +185,75 @@ def read_manifest(path) -> dict:
                           f"{SCHEMA_VERSION} (re-export the bundle with this version of ehil)")
     if manifest.get("manifest_digest") != manifest_digest(manifest):
         raise BundleError(f"{mf}: the manifest was changed after export (its digest does not match)")
-    files = manifest.get("files") or {}
-    methods = manifest.get("methods") or []
-    if not methods or set(methods) - set(METHODS):
-        raise BundleError(f"{mf}: field 'methods' is {methods!r}, expected some of {sorted(METHODS)}")
-    for name in (f for meth in methods for f in method_files(meth)):
+    key = signing_key() if key is None else key
+    if key is not None:
+        check_signature(manifest, key, mf)
+    held = manifest.get("methods") or []
+    if not held or not isinstance(held, list) or set(held) - set(METHODS):
+        raise BundleError(f"{mf}: field 'methods' is {held!r}, expected some of {sorted(METHODS)}")
+    files = manifest.get("files")
+    if not isinstance(files, dict):
+        raise BundleError(f"{mf}: field 'files' is missing")
+    for name in (f for meth in held for f in method_files(meth)):
         if name not in files:
             raise BundleError(f"{mf}: field 'files' lists no checksum for {name}")
-    for name, digest in files.items():
-        f = path / name
+    present = {p.name for p in path.iterdir()} - {MANIFEST}
+    unknown = sorted(present - set(files))
+    if unknown:
+        raise BundleError(f"{path / unknown[0]}: not listed in the manifest (a bundle holds only what it lists; "
+                          f"unknown: {unknown})")
+    for meth in held if methods is None else methods:  # a variant reads its base method's networks
+        lacking = [k for k in get_method(meth).networks if model_file(k) not in files]
+        if lacking:
+            raise BundleError(f"{path}: the bundle holds {held} (networks {sorted(files)}), not the {lacking} "
+                              f"that {meth!r} needs")
+    for name in dict.fromkeys(f for meth in (held if methods is None else methods) for f in method_files(meth)):
+        f = path / name  # only the files of the methods asked for are read
         if not f.is_file():
             raise BundleError(f"{f}: missing (listed in the manifest)")
-        if sha256(f) != digest:
+        if sha256(f) != files[name]:
             raise BundleError(f"{f}: checksum mismatch (the file was changed after export)")
+    check_limits(manifest, robot or RobotLimits(), mf)
     return manifest
 
 
-def load_bundle(path) -> Bundle:
+class OnnxNetwork:
+    """One network of the bundle in ONNX Runtime: a float32 batch in, its outputs (numpy) out."""
+
+    def __init__(self, path: Path, threads: int = 1):
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = int(threads)  # a control loop steps one frame at a time
+        options.inter_op_num_threads = 1
+        options.log_severity_level = 3
+        self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        self.input = self.session.get_inputs()[0].name
+        self.outputs = [o.name for o in self.session.get_outputs()]
+
+    def __call__(self, x: np.ndarray) -> list[np.ndarray]:
+        return self.session.run(None, {self.input: np.ascontiguousarray(x, dtype=np.float32)})
+
+
+@dataclass
+class Bundle:
+    path: Path
+    manifest: dict
+    models: dict  # network name -> OnnxNetwork
+
+    @property
+    def n_states(self) -> int:
+        return int(self.manifest["n_states"])
+
+
+def load_bundle(path, methods=None, robot: RobotLimits | None = None, key: bytes | None = None,
+                threads: int = 1) -> Bundle:
+    """A checked bundle (``read_manifest``) with the networks of ``methods`` (default: all it holds)."""
     path = Path(path)
-    manifest = read_manifest(path)
+    manifest = read_manifest(path, methods, robot, key)
     models = {}
-    for name in (kind for meth in manifest["methods"] for kind in get_method(meth).networks):
-        fname = model_file(name)
+    for name in dict.fromkeys(k for meth in (methods or manifest["methods"]) for k in get_method(meth).networks):
         try:
-            models[name] = torch.export.load(path / fname).module()
-        except Exception as e:  # a checksum-verified file that still fails: another torch version
-            raise BundleError(f"{path / fname}: cannot be loaded by torch {torch.__version__} "
-                              f"(exported with {manifest.get('torch_version')}): {e}") from None
+            models[name] = OnnxNetwork(path / model_file(name), threads)
+        except Exception as e:  # a checksum-verified file that is no ONNX model this runtime reads
+            raise BundleError(f"{path / model_file(name)}: not an ONNX model ONNX Runtime can run "
+                              f"(exported with opset {manifest.get('onnx_opset')}): {str(e)[:300]}") from None
     return Bundle(path, manifest, models)

@@ -17,7 +17,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import torch
 
 from ehil.deploy.bundle import Bundle, load_bundle
 from ehil.policy.constraints import SafetyLimits
@@ -42,16 +41,16 @@ def check_frame(frame) -> None:
         raise FrameError(f"frame: {frame.shape[1]}x{frame.shape[0]} pixels is too small to read")
 
 
-def preprocess(frames_bgr: np.ndarray, prep: dict) -> torch.Tensor:
-    """uint8 BGR frames (n, H, W, 3) -> the networks' float tensor, as the manifest specifies."""
+def preprocess(frames_bgr: np.ndarray, prep: dict) -> np.ndarray:
+    """uint8 BGR frames (n, H, W, 3) -> the networks' float32 NCHW input, as the manifest specifies."""
     w, h = prep["resize"]
     out = np.empty((len(frames_bgr), h, w, 3), np.uint8)
     for i, f in enumerate(frames_bgr):
         if f.shape[:2] != (h, w):
             f = cv2.resize(f, (w, h), interpolation=cv2.INTER_AREA)
         out[i] = cv2.cvtColor(f, cv2.COLOR_BGR2RGB) if prep["color_order"] == "RGB" else f
-    x = torch.from_numpy(out).permute(0, 3, 1, 2).float() * float(prep["scale"])
-    return (x - float(prep["mean"])) / float(prep["std"])
+    x = out.transpose(0, 3, 1, 2).astype(np.float32) * np.float32(prep["scale"])
+    return (x - np.float32(prep["mean"])) / np.float32(prep["std"])
 
 
 class Runtime:
@@ -76,7 +75,7 @@ class Runtime:
 
     @classmethod
     def load(cls, path, method: str = "ehil", lam: float | None = None, on_bad_frame: str = "raise") -> "Runtime":
-        return cls(load_bundle(Path(path)), method, lam, on_bad_frame)
+        return cls(load_bundle(Path(path), methods=[method]), method, lam, on_bad_frame)
 
     def reset(self, theta0: float = 0.0, goal_ml: float | None = None, capacity_ml: float | None = None,
               s_goal: int | None = None, lam: float | None = None) -> None:

@@ -14,17 +14,19 @@ from __future__ import annotations
 
 import math
 import tempfile
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict
 from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import torch
 from tqdm import tqdm
 
 from ehil.config import to_dict
-from ehil.deploy.bundle import load_bundle, read_manifest, write_bundle
+from ehil.deploy.bundle import load_bundle, read_manifest
+from ehil.deploy.export import write_bundle
 from ehil.deploy.runtime import Runtime
 from ehil.evaluation.lambda_tuning import read_tuned_lambda
 from ehil.plotting import pyplot, save_figure
@@ -107,8 +109,7 @@ _WORKER: dict = {}
 
 
 def _init_worker(bundle_dir: str, physics, resolution) -> None:
-    torch.set_num_threads(1)  # one trial per core
-    bundle = load_bundle(bundle_dir)
+    bundle = load_bundle(bundle_dir)  # its networks run on one thread each: one trial per core
     _WORKER.update(runtimes={m: Runtime(bundle, m) for m in bundle.manifest["methods"]}, physics=physics,
                    resolution=resolution)
 
@@ -124,31 +125,71 @@ def _run_one(args):
     return res.record, res.trace
 
 
+class TrialError(RuntimeError):
+    """A closed-loop trial that could not be run, by its id."""
+
+
+def _pool(workers: int, init) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_init_worker, initargs=init)
+
+
 def run_trials(bundle_dir, trials: list[Trial], physics=None, resolution=CAMERA_RESOLUTION, workers: int = 2,
-               video_dir=None, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+               video_dir=None, progress: bool = True, job=_run_one) -> tuple[pd.DataFrame, pd.DataFrame]:
     """All trials, in parallel on ``workers`` processes, with a progress bar. Returns the per-trial
-    records and the per-step traces (every decision, with its probabilities and rules)."""
+    records and the per-step traces (every decision, with its probabilities and rules), in the
+    trials' order. A trial that raises fails the run with a TrialError naming it. A worker
+    process that dies (killed, out of memory) takes its trial with it: the unfinished trials are
+    run again one at a time in a fresh process, and one whose process dies again fails the run
+    with a TrialError naming it. ``job``: what a worker runs for a trial (tests pass one that dies)."""
     if video_dir:
         Path(video_dir).mkdir(parents=True, exist_ok=True)
     jobs = [(t, str(video_dir) if video_dir else None) for t in trials]
-    records, traces = [], []
     bar = tqdm(total=len(jobs), desc="closed-loop trials", unit="trial", disable=not progress)
     init = (str(bundle_dir), physics, tuple(resolution))
+    done: dict[int, tuple] = {}
+
+    def finished(i, result):
+        done[i] = result
+        bar.set_postfix_str(f"{result[0]['trial_id'][:28]} {'ok' if result[0]['success'] else 'fail'}")
+        bar.update()
+
+    def failed(i, e):
+        raise TrialError(f"trial {jobs[i][0].trial_id}: {type(e).__name__}: {e}") from e
+
     if workers <= 1:
         _init_worker(*init)
-        results = map(_run_one, jobs)
-        for rec, tr in results:
-            records.append(rec)
-            traces.append(tr)
-            bar.update()
+        for i, j in enumerate(jobs):
+            try:
+                finished(i, job(j))
+            except Exception as e:  # noqa: BLE001 - named and re-raised
+                failed(i, e)
     else:
-        with get_context("spawn").Pool(workers, initializer=_init_worker, initargs=init) as pool:
-            for rec, tr in pool.imap(_run_one, jobs):
-                records.append(rec)
-                traces.append(tr)
-                bar.set_postfix_str(f"{rec['trial_id'][:28]} {'ok' if rec['success'] else 'fail'}")
-                bar.update()
+        try:
+            with _pool(workers, init) as pool:
+                futures = {pool.submit(job, j): i for i, j in enumerate(jobs)}
+                for fut in as_completed(futures):
+                    try:
+                        finished(futures[fut], fut.result())
+                    except BrokenProcessPool:
+                        raise
+                    except Exception as e:  # noqa: BLE001 - named and re-raised
+                        pool.shutdown(wait=False, cancel_futures=True)
+                        failed(futures[fut], e)
+        except BrokenProcessPool:
+            lost = [i for i in range(len(jobs)) if i not in done]
+            bar.write(f"a worker process died; running the {len(lost)} unfinished trials again, one at a time")
+            for i in lost:
+                try:
+                    with _pool(1, init) as pool:
+                        finished(i, pool.submit(job, jobs[i]).result())
+                except BrokenProcessPool:
+                    raise TrialError(f"trial {jobs[i][0].trial_id}: its worker process died, twice (in the pool and "
+                                     f"alone)") from None
+                except Exception as e:  # noqa: BLE001 - named and re-raised
+                    failed(i, e)
     bar.close()
+    records = [done[i][0] for i in range(len(jobs))]
+    traces = [done[i][1] for i in range(len(jobs))]
     return pd.DataFrame(records), pd.concat(traces, ignore_index=True) if traces else pd.DataFrame()
 
 

@@ -7,7 +7,7 @@ the bundle, the evaluations and the sweep ask the method; none of them compares 
     method.training_stages                # ("train_phase", "train_state", "train_action"), in order
     method.export_modules(models_dir)     # the networks wrapped for the bundle (torch.export)
     method.controller(limits, manifest)   # its control law (Algorithm 2 for EHIL)
-    method.infer(models, x)               # the bundle's networks on a preprocessed frame
+    method.infer(models, x)               # the bundle's networks (ONNX Runtime) on a preprocessed frame
     method.decide(controller, outputs)    # ... and the command they lead to
     method.predict_offline(nets, frames, samples)  # its predictions for Table III
     method.table3(rows)                   # its columns of Table III
@@ -74,7 +74,8 @@ class Exported:
 
     name: str  # phase, state, action, bc: also the bundle's file stem
     module: nn.Module
-    example: str  # "image" or "features": what the exported program takes
+    example: str  # "image" or "features": what the exported network takes
+    outputs: tuple[str, ...]  # its outputs' names, in order
     doc: dict  # the manifest's description of it
 
 
@@ -99,6 +100,8 @@ class Method:
         raise NotImplementedError
 
     def infer(self, models: dict, x) -> dict:
+        """The raw outputs for one preprocessed frame (x: 1 x 3 x H x W float32) of the bundle's
+        networks (name -> callable returning its outputs as numpy arrays)."""
         raise NotImplementedError
 
     def decide(self, controller, outputs: dict) -> Decision:
@@ -140,12 +143,12 @@ class Ehil(Method):
         (phase_net, _), (state_net, sdoc), (action_net, adoc) = (nets[k] for k in self.networks)
         n_states, n_features = int(sdoc["n_states"]), state_net.embed_features
         exported = [
-            Exported("phase", Probabilities(phase_net), "image",
-                     {"file": "phase.pt2", "input": "image batch", "output": f"P(c), {len(PHASE_NAMES)}"}),
-            Exported("state", StateAndFeatures(state_net), "image",
-                     {"file": "state.pt2", "input": "image batch", "output": f"P(s), {n_states + 2}; f(.), {n_features}"}),
-            Exported("action", Scaled(action_net, float(adoc["output_scale"])), "features",
-                     {"file": "action.pt2", "input": f"f(.), {n_features}", "output": "omega' rad/s"}),
+            Exported("phase", Probabilities(phase_net), "image", ("p_phase",),
+                     {"input": "image batch", "output": f"P(c), {len(PHASE_NAMES)}"}),
+            Exported("state", StateAndFeatures(state_net), "image", ("p_state", "features"),
+                     {"input": "image batch", "output": f"P(s), {n_states + 2}; f(.), {n_features}"}),
+            Exported("action", Scaled(action_net, float(adoc["output_scale"])), "features", ("omega",),
+                     {"input": f"f(.), {n_features}", "output": "omega' rad/s"}),
         ]
         return exported, {"n_states": n_states, "n_features": n_features}
 
@@ -153,11 +156,10 @@ class Ehil(Method):
         return EhilController(limits, float(manifest["lambda"] if lam is None else lam), int(manifest.get("fps", FPS)))
 
     def infer(self, models, x):
-        with torch.inference_mode():
-            p_phase = models["phase"](x)[0].numpy()
-            p_state, f = models["state"](x)
-            omega = float(models["action"](f)[0])
-        return {"phase_probs": p_phase, "state_probs": p_state[0].numpy(), "omega": omega}
+        (p_phase,) = models["phase"](x)
+        p_state, f = models["state"](x)
+        (omega,) = models["action"](f)
+        return {"phase_probs": p_phase[0], "state_probs": p_state[0], "omega": float(omega[0])}
 
     def decide(self, controller, outputs):
         return controller.decide(outputs["phase_probs"], outputs["state_probs"], outputs["omega"])
@@ -204,17 +206,16 @@ class Bc(Method):
     def export_modules(self, models_dir):
         (bc_net, bdoc), = self.load_networks(models_dir).values()
         horizon_s = float(bdoc.get("horizon_s", 0.0))
-        exported = [Exported("bc", Scaled(bc_net, float(bdoc["output_scale"])), "image",
-                             {"file": "bc.pt2", "input": "image batch", "output": "theta rad, horizon_s ahead",
-                              "horizon_s": horizon_s})]
+        exported = [Exported("bc", Scaled(bc_net, float(bdoc["output_scale"])), "image", ("theta",),
+                             {"input": "image batch", "output": "theta rad, horizon_s ahead", "horizon_s": horizon_s})]
         return exported, {"n_states": int(bdoc["n_states"])}
 
     def controller(self, limits, manifest, lam=None):
         return BcController(limits, int(manifest.get("fps", FPS)), float(manifest["models"]["bc"].get("horizon_s", 0.0)))
 
     def infer(self, models, x):
-        with torch.inference_mode():
-            return {"theta": float(models["bc"](x)[0])}
+        (theta,) = models["bc"](x)
+        return {"theta": float(theta[0])}
 
     def decide(self, controller, outputs):
         return controller.decide(outputs["theta"])

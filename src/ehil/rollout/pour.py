@@ -14,8 +14,6 @@ import json
 import sys
 from pathlib import Path
 
-import torch
-
 from ehil.deploy.bundle import BundleError
 from ehil.deploy.runtime import Runtime
 from ehil.policy.methods import METHODS
@@ -37,7 +35,6 @@ def main(argv=None) -> int:
     ap.add_argument("--trace", type=Path, default=None, help="every decision as CSV")
     args = ap.parse_args(argv)
 
-    torch.set_num_threads(1)  # a control loop steps one frame at a time
 
     try:
         runtime = Runtime.load(args.bundle, args.method, args.lam)

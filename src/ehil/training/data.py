@@ -67,6 +67,8 @@ class PouringDataModule(L.LightningDataModule):
         self.seed = int(seed)
         self.val_split = val_split
         self.horizon_frames = int(horizon_frames)
+        # The shuffling order: one generator for the whole training, so a resumed run can restore it.
+        self.generator = torch.Generator().manual_seed(self.seed)
 
     def rows(self, split: str, stride: int = 1) -> pd.DataFrame:
         labels = pd.read_parquet(self.labels_dir / "labels.parquet")
@@ -94,9 +96,8 @@ class PouringDataModule(L.LightningDataModule):
             self.val_set = self._dataset(self.val_split, self.frame_stride, None)
 
     def train_dataloader(self):
-        g = torch.Generator().manual_seed(self.seed)
         return DataLoader(self.train_set, self.batch_size, shuffle=True, num_workers=self.num_workers,
-                          generator=g, drop_last=len(self.train_set) > self.batch_size)
+                          generator=self.generator, drop_last=len(self.train_set) > self.batch_size)
 
     def val_dataloader(self):
         return DataLoader(self.val_set, 256, shuffle=False, num_workers=self.num_workers)

@@ -13,6 +13,7 @@ import functools
 import hashlib
 import json
 import os
+import random
 from pathlib import Path
 
 import lightning as L
@@ -51,8 +52,12 @@ def model_path(cfg, kind: str) -> Path:
 
 
 def run_key(cfg, stage: str, data_hash: str) -> str:
+    """The checkpoints' folder of one training: every setting that changes it, its own epoch count
+    included (the cosine schedule spans the epochs), so a changed config starts a new run and only
+    an interrupted identical one resumes."""
     relevant = {k: to_dict(cfg[k]) for k in ("model", "train", "trainer", "data") if k in cfg}
-    relevant["train"].pop("epochs", None)  # more epochs continue a finished training instead of restarting it
+    epochs = relevant["train"].pop("epochs", {}) or {}
+    relevant["train"]["epochs"] = epochs.get(stage.removeprefix("train_"))  # not the other hierarchies'
     relevant["seed"] = cfg.seed
     blob = json.dumps({"stage": stage, "cfg": relevant, "data": data_hash}, sort_keys=True, default=str)
     return hashlib.md5(blob.encode()).hexdigest()[:12]
@@ -70,11 +75,50 @@ def datamodule(cfg, target: str, phases=None, augment: bool = True) -> PouringDa
                              horizon_frames=bc_horizon_frames(cfg))
 
 
+class ResumeExactly(L.Callback):
+    """What a checkpoint needs besides Lightning's own state for a resumed training to equal an
+    uninterrupted one: the random states (torch's, which the augmentation draws from; numpy's;
+    Python's) and the shuffling generator's, as they were when the checkpoint was written; and
+    the epoch's metrics, so that a finished training run again still reports them. Stored as
+    tensors and plain numbers (checkpoints load with weights_only)."""
+
+    KEY = "ehil_resume"
+
+    def __init__(self, generator: torch.Generator):
+        self.generator = generator
+        self.restored_metrics: dict[str, float] = {}
+
+    def on_save_checkpoint(self, trainer, pl_module, checkpoint) -> None:
+        mt = np.random.get_state()
+        checkpoint[self.KEY] = {
+            "torch": torch.get_rng_state(), "shuffle": self.generator.get_state(),
+            "numpy": {"keys": torch.from_numpy(mt[1].astype(np.int64)), "pos": int(mt[2]), "has_gauss": int(mt[3]),
+                      "cached_gaussian": float(mt[4])},
+            "python": [list(random.getstate()[1]), random.getstate()[0]],
+            "metrics": {k: float(v) for k, v in trainer.callback_metrics.items()},
+        }
+
+    def on_load_checkpoint(self, trainer, pl_module, checkpoint) -> None:
+        # Before the data loaders draw their first batch: restore what the run had drawn so far.
+        state = checkpoint.get(self.KEY)
+        if state is None:
+            return
+        torch.set_rng_state(state["torch"])
+        self.generator.set_state(state["shuffle"])
+        n = state["numpy"]
+        np.random.set_state(("MT19937", n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"],
+                             n["cached_gaussian"]))
+        random.setstate((state["python"][1], tuple(state["python"][0]), None))
+        self.restored_metrics = dict(state["metrics"])
+
+
 def fit(cfg, stage: str, module: L.LightningModule, data, epochs: int, data_hash: str, run_id: str | None,
-        fast_dev_run: bool = False) -> L.Trainer:
-    """Train with the configured Trainer; resume from this stage's last checkpoint when one exists."""
+        fast_dev_run: bool = False, generator: torch.Generator | None = None) -> L.Trainer:
+    """Train with the configured Trainer; resume from this stage's last checkpoint when one exists
+    (``generator``: the training data's shuffling generator, restored with it)."""
     ckpt_dir = Path(cfg.train.checkpoints_dir) / stage / run_key(cfg, stage, data_hash)
-    callbacks = [] if fast_dev_run else [ModelCheckpoint(
+    resume = ResumeExactly(data.generator if generator is None else generator)
+    callbacks = [] if fast_dev_run else [resume, ModelCheckpoint(
         dirpath=ckpt_dir, filename="epoch{epoch:03d}", save_last=True, monitor="val_loss", save_top_k=1,
         auto_insert_metric_name=False)]
     logger = False
@@ -94,6 +138,8 @@ def fit(cfg, stage: str, module: L.LightningModule, data, epochs: int, data_hash
         # Resumed from a finished training: no epoch ran, so validate once to report its metrics.
         trainer.validate(module, **({"datamodule": data} if "datamodule" in kwargs else {"dataloaders": data[1]}),
                          verbose=False)
+        for k, v in resume.restored_metrics.items():  # the train metrics of its last epoch
+            trainer.callback_metrics.setdefault(k, torch.tensor(v))
     return trainer
 
 
@@ -149,7 +195,8 @@ def train_action(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_r
                DataLoader(TensorDataset(xva, yva), 1024))
     net = io.build("action", to_dict(cfg.model), n, in_features=state_net.embed_features)
     module = RegressionModule(net, float(cfg.train.lr), OMEGA_SCALE, float(cfg.train.weight_decay), str(cfg.train.lr_schedule))
-    trainer = fit(cfg, "train_action", module, loaders, cfg.train.epochs.action, data_hash, run_id, fast_dev_run)
+    trainer = fit(cfg, "train_action", module, loaders, cfg.train.epochs.action, data_hash, run_id, fast_dev_run,
+                  generator=g)
     path = save_model(model_path(cfg, "action"), net, "action", cfg, output_scale=OMEGA_SCALE,
                       action_phases=list(cfg.train.action_phases))
     return net, trainer, path

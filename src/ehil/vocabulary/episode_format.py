@@ -109,6 +109,17 @@ def write_annotations(path: Path, n_states: int, phases: dict, states: dict, suc
 
 
 # --- reading and checking -----------------------------------------------------------------------
+def _non_finite(doc, prefix: str = ""):
+    """(field, value) of every NaN or infinite number in a parsed JSON document."""
+    items = doc.items() if isinstance(doc, dict) else enumerate(doc) if isinstance(doc, list) else ()
+    for k, v in items:
+        name = f"{prefix}{k}" if isinstance(doc, dict) else f"{prefix[:-1]}[{k}]"
+        if isinstance(v, float) and not math.isfinite(v):
+            yield name, v
+        elif isinstance(v, (dict, list)):
+            yield from _non_finite(v, f"{name}.")
+
+
 def _check_meta(chk: EpisodeCheck, known_scenes, fps: float) -> None:
     p = chk.path / META
     if not p.is_file():
@@ -131,6 +142,8 @@ def _check_meta(chk: EpisodeCheck, known_scenes, fps: float) -> None:
         if typ in (int, (int, float)) and isinstance(value, bool) or not isinstance(value, typ):
             want = typ.__name__ if isinstance(typ, type) else "number"
             chk.add(META, name, f"expected {want}, got {type(value).__name__} {value!r}")
+    for name, value in _non_finite(meta):  # JSON's NaN and Infinity parse as floats
+        chk.add(META, name, f"{value!r} is not a finite number")
     if chk.problems:
         return
     if meta["format_version"] != FORMAT_VERSION:
@@ -217,6 +230,9 @@ def _check_annotations(chk: EpisodeCheck) -> None:
             return
         if 0 not in b:
             chk.add(ANNOTATIONS, key, "must give the label of frame 0")
+        early = sorted(k for k in b if k < 0)
+        if early:
+            chk.add(ANNOTATIONS, key, f"frames {early} before the video's first frame (0)")
         bad = [v for v in b.values() if not 0 <= v <= hi]
         if bad:
             chk.add(ANNOTATIONS, key, f"labels {bad} outside 0..{hi}")
@@ -298,9 +314,16 @@ def check_lengths(chk: EpisodeCheck) -> None:
 
 
 def find_episodes(root: Path) -> list[Path]:
-    """Episode folders under ``root``: every directory holding a meta.json or a video.mp4."""
+    """Episode folders under ``root``: every directory holding a meta.json or a video.mp4, and
+    every other folder directly under ``root`` that holds none (an empty or half-copied episode:
+    it is validated, and quarantined for what it lacks, rather than skipped without a word).
+    ``root`` itself when it is one episode folder. Hidden folders (.dvc, .git) are not episodes."""
     root = Path(root)
-    found = {p.parent for pat in (META, VIDEO) for p in root.rglob(pat)}
+    found = {p.parent for pat in (META, VIDEO) for p in root.rglob(pat)
+             if not any(part.startswith(".") for part in p.relative_to(root).parts)}
+    if root not in found:
+        found |= {d for d in root.iterdir() if d.is_dir() and not d.name.startswith(".")
+                  and not any(f == d or d in f.parents for f in found)}
     return sorted(found)
 
 

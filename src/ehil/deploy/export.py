@@ -1,0 +1,85 @@
+"""Writing a deployment bundle (``ehil.deploy.bundle`` reads it): the trained networks of the
+methods, wrapped as each method ships them (``Method.export_modules``), exported to ONNX with
+a dynamic batch, and the manifest, signed when a key is configured."""
+
+from __future__ import annotations
+
+import json
+import logging
+import warnings
+from pathlib import Path
+
+import torch
+from torch.export import Dim
+
+from ehil.deploy.bundle import FORMAT, MANIFEST, SCHEMA_VERSION, manifest_digest, model_file, sha256, sign, signing_key
+from ehil.policy.methods import METHODS, get_method
+from ehil.vocabulary import FPS, PHASE_NAMES, PIXEL_MAX, PIXEL_MEAN, PIXEL_STD, state_names
+
+ONNX_OPSET = 18  # operators as of ONNX 1.13 (2022): every ONNX Runtime since 1.14 runs them
+
+
+def export_onnx(module: torch.nn.Module, example: torch.Tensor, path: Path, outputs: list[str]) -> Path:
+    """One network as a single-file ONNX model with a dynamic batch (torch.export, then ONNX)."""
+    logging.getLogger("torch.onnx").setLevel(logging.ERROR)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(module.eval(), (example,), str(path), input_names=["x"], output_names=list(outputs),
+                          dynamo=True, opset_version=ONNX_OPSET, external_data=False, verbose=False,
+                          dynamic_shapes=({0: Dim("batch", min=1, max=4096)},))
+    return path
+
+
+def write_bundle(out_dir, models_dir, limits, lam: float | None, resolution, fps: int = FPS, extra: dict | None = None,
+                 methods=("ehil", "bc"), key: bytes | None = None) -> Path:
+    """Export the trained networks of ``models_dir`` for ``methods`` and write the manifest.
+    ``resolution`` is the networks' input (width, height); ``lam`` B(.)'s lambda (None only for
+    methods that read none, such as BC alone); ``extra`` adds provenance and metrics; ``key``
+    signs the manifest (default: the configured key, if any)."""
+    out_dir, models_dir = Path(out_dir), Path(models_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if not methods or set(methods) - set(METHODS):
+        raise ValueError(f"methods {sorted(methods)}: expected some of {sorted(METHODS)}")
+    if lam is None and any(get_method(m).uses_lambda for m in methods):
+        raise ValueError(f"methods {list(methods)}: a lambda for B(.) is needed (stage tune_lambda chooses it)")
+    exported, info = [], {}
+    for method in methods:
+        modules, minfo = get_method(method).export_modules(models_dir)
+        exported += modules
+        for k, v in minfo.items():
+            info.setdefault(k, v)
+    n_states = info["n_states"]
+    w, h = (int(v) for v in resolution)
+    examples = {"image": torch.zeros(2, 3, h, w), "features": torch.zeros(2, info.get("n_features", 0))}
+    files = {}
+    for e in exported:
+        path = export_onnx(e.module, examples[e.example], out_dir / model_file(e.name), e.outputs)
+        files[path.name] = sha256(path)
+    manifest = {
+        "format": FORMAT,
+        "schema_version": SCHEMA_VERSION,
+        "n_states": n_states,
+        "k": f"V_all / {n_states} (state width, a fraction 1/{n_states} of the target's capacity)",
+        "k_fraction_of_capacity": 1.0 / n_states,
+        "lambda": None if lam is None else float(lam),
+        "fps": int(fps),
+        "constraints": limits.to_dict(),
+        "preprocessing": {
+            "input": "uint8 array H x W x 3, BGR (as OpenCV gives camera frames)",
+            "resize": [w, h], "interpolation": "cv2.INTER_AREA", "color_order": "RGB",
+            "scale": 1.0 / PIXEL_MAX, "mean": PIXEL_MEAN, "std": PIXEL_STD, "layout": "NCHW float32",
+        },
+        "classes": {"phase": list(PHASE_NAMES), "state": state_names(n_states)},
+        "methods": list(methods),
+        "models": {e.name: {**e.doc, "outputs": list(e.outputs)} for e in exported},
+        "onnx_opset": ONNX_OPSET,
+        "files": files,
+        "exported_with": {"torch": torch.__version__},
+        **(extra or {}),
+    }
+    manifest["manifest_digest"] = manifest_digest(manifest)
+    key = signing_key() if key is None else key
+    if key is not None:
+        manifest["signature"] = sign(manifest, key)
+    (out_dir / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+    return out_dir
