@@ -202,7 +202,9 @@ def test_bundle_round_trip_matches_the_trained_networks(tiny_bundle):
     m = bundle.manifest
     assert m["n_states"] == N and m["lambda"] == 0.2 and m["constraints"]["alpha_max"] == 3.5
     assert set(m["files"]) == {"phase.onnx", "state.onnx", "action.onnx", "bc.onnx"} and m["onnx_opset"] >= 17
-    frame = np.random.default_rng(0).integers(0, 255, (120, 160, 3), dtype=np.uint8)  # BGR, camera size
+    from ehil.sim.world import PouringWorld
+
+    frame = PouringWorld(resolution=(160, 120)).reset(18, 0).frame  # a real camera frame (BGR) of a scene
     x = preprocess(frame[None], m["preprocessing"])
     import cv2
 

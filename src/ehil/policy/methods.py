@@ -5,7 +5,7 @@ the bundle, the evaluations and the sweep ask the method; none of them compares 
     method = get_method("ehil")
     method.networks                       # ("phase", "state", "action"): models/<kind>/model.pt
     method.training_stages                # ("train_phase", "train_state", "train_action"), in order
-    method.export_modules(models_dir)     # the networks wrapped for the bundle (torch.export)
+    method.export_modules(models_dir)     # the networks wrapped for the bundle (exported to ONNX)
     method.controller(limits, manifest)   # its control law (Algorithm 2 for EHIL)
     method.infer(models, x)               # the bundle's networks (ONNX Runtime) on a preprocessed frame
     method.decide(controller, outputs)    # ... and the command they lead to
@@ -15,57 +15,23 @@ the bundle, the evaluations and the sweep ask the method; none of them compares 
 A variant is a configuration of a method: a subclass (or the same class with other
 constructor arguments) registered under its own name with ``register``, and a
 ``conf/method/<name>.yaml`` naming it. The paper's EHIL and BC stay registered as they are.
+
+A robot runs a method with numpy, OpenCV and ONNX Runtime alone: what needs torch or pandas
+(loading, exporting and evaluating the trained networks) imports them when it is called.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import pandas as pd
-import torch
-from torch import nn
-
-from ehil.data.label import add_tilt_ahead
-from ehil.models import io
-from ehil.models.inference import predict
 from ehil.policy.constraints import SafetyLimits
 from ehil.policy.controller import BcController, Decision, EhilController
 from ehil.vocabulary import FPS, PHASE_NAMES, model_path
 
-
-# --- the networks as the bundle ships them: preprocessed images in, SI units out -------------
-class Probabilities(nn.Module):
-    """A classifier's softmax: F1's P(c)."""
-
-    def __init__(self, net):
-        super().__init__()
-        self.net = net
-
-    def forward(self, x):
-        return torch.softmax(self.net(x), dim=-1)
-
-
-class StateAndFeatures(nn.Module):
-    """F2's P(s) and f(.), the features F3 reads, from one pass of the trunk."""
-
-    def __init__(self, net):
-        super().__init__()
-        self.net = net
-
-    def forward(self, x):
-        f = self.net.embed(x)
-        return torch.softmax(self.net.classify(f), dim=-1), f
-
-
-class Scaled(nn.Module):
-    """A regression network's output in SI units (rad/s for F3, rad for BC)."""
-
-    def __init__(self, net, scale: float):
-        super().__init__()
-        self.net, self.scale = net, float(scale)
-
-    def forward(self, x):
-        return self.net(x) * self.scale
+if TYPE_CHECKING:
+    import pandas as pd
+    from torch import nn
 
 
 @dataclass(frozen=True)
@@ -91,6 +57,8 @@ class Method:
 
     def load_networks(self, models_dir) -> dict:
         """kind -> (network in eval mode, its saved document)."""
+        from ehil.models import io  # torch: not on the robot (see the module's doc)
+
         return {kind: io.load(model_path(models_dir, kind)) for kind in self.networks}
 
     def export_modules(self, models_dir) -> tuple[list[Exported], dict]:
@@ -139,6 +107,8 @@ class Ehil(Method):
     uses_lambda = True
 
     def export_modules(self, models_dir):
+        from ehil.models.heads import Probabilities, Scaled, StateAndFeatures  # torch, as above
+
         nets = self.load_networks(models_dir)
         (phase_net, _), (state_net, sdoc), (action_net, adoc) = (nets[k] for k in self.networks)
         n_states, n_features = int(sdoc["n_states"]), state_net.embed_features
@@ -165,6 +135,10 @@ class Ehil(Method):
         return controller.decide(outputs["phase_probs"], outputs["state_probs"], outputs["omega"])
 
     def predict_offline(self, nets, frames, samples):
+        import torch  # as above
+
+        from ehil.models.inference import predict
+
         (phase_net, _), (state_net, _), (action_net, adoc) = (nets[k] for k in self.networks)
         phase_pred = predict(phase_net, frames, samples).argmax(1)
         feats = torch.from_numpy(predict(state_net, frames, samples, fn=state_net.embed))  # f(.) once, for F2 and F3
@@ -204,6 +178,8 @@ class Bc(Method):
     training_stages = ("train_bc",)
 
     def export_modules(self, models_dir):
+        from ehil.models.heads import Scaled  # torch, as above
+
         (bc_net, bdoc), = self.load_networks(models_dir).values()
         horizon_s = float(bdoc.get("horizon_s", 0.0))
         exported = [Exported("bc", Scaled(bc_net, float(bdoc["output_scale"])), "image", ("theta",),
@@ -221,11 +197,15 @@ class Bc(Method):
         return controller.decide(outputs["theta"])
 
     def prepare_labels(self, labels, nets):
+        from ehil.data.label import add_tilt_ahead  # pandas, as above
+
         # BC's target, the tilt some frames ahead, is looked up on every frame, before subsampling.
         labels["tilt_target"] = add_tilt_ahead(labels, int(nets["bc"][1].get("horizon_frames", 0))).tilt_ahead
         return labels
 
     def predict_offline(self, nets, frames, samples):
+        from ehil.models.inference import predict  # torch, as above
+
         bc_net, bdoc = nets["bc"]
         return {"tilt_pred": predict(bc_net, frames, samples) * float(bdoc["output_scale"])}
 
