@@ -9,11 +9,10 @@ import sys
 
 import numpy as np
 import pytest
-
-from ehil.deploy.runtime import Runtime
-
 from conftest import ROOT
 from test_deploy import tiny_bundle  # noqa: F401 - the module's fixture, reused
+
+from ehil.deploy.runtime import Runtime
 
 PACKAGES = ("numpy", "opencv-python-headless", "onnxruntime")
 HEAVY = ("torch", "pandas", "lightning", "mlflow", "hydra", "yaml", "matplotlib")
