@@ -1,4 +1,4 @@
-"""DVC stage `export`: the deployment bundle (torch.export programs and a manifest
+"""DVC stage `export`: the deployment bundle (ONNX networks and a manifest
 with constraints, lambda, preprocessing, checksums, provenance and the offline and online
 metrics), checked by loading it back, logged to MLflow and registered in its model registry."""
 
@@ -27,7 +27,7 @@ def register(report: dict, bundle, name: str):
             client.get_registered_model(name)
         except mlflow.exceptions.MlflowException:
             client.create_registered_model(name, description="EHIL pouring controller: deployment bundles "
-                                                             "(manifest.json + torch.export programs)")
+                                                             "(manifest.json + ONNX networks)")
         version = client.create_model_version(name, f"{run.info.artifact_uri}/bundle", run.info.run_id,
                                               tags={"lambda": str(bundle.manifest["lambda"]),
                                                     "git.commit": bundle.manifest["git_commit"]})

@@ -1,2 +1,3 @@
-"""Deployment (paper Section II-D): the bundle a robot loads (the networks as torch.export
-programs and a checked manifest) and the runtime that steps a method of it on camera frames."""
+"""Deployment (paper Section II-D): the bundle a robot loads (the networks as ONNX models and a
+checked, optionally signed manifest: ``bundle``), how it is written (``export``) and the
+runtime that steps a method of it on camera frames (``runtime``: numpy, OpenCV, ONNX Runtime)."""
