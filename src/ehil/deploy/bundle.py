@@ -63,8 +63,9 @@ def model_file(name: str) -> str:
     return f"{name}.onnx"
 
 
-def method_files(method) -> list[str]:
-    return [model_file(kind) for kind in get_method(method).networks]
+def networks_of(methods) -> list[str]:
+    """The networks the methods run on, each once, in order (a variant runs on its base method's)."""
+    return list(dict.fromkeys(kind for m in methods for kind in get_method(m).networks))
 
 
 def sha256(path: Path) -> str:
@@ -194,7 +195,7 @@ def read_manifest(path, methods=None, robot: RobotLimits | None = None, key: byt
     files = manifest.get("files")
     if not isinstance(files, dict):
         raise BundleError(f"{mf}: field 'files' is missing")
-    for name in (f for meth in held for f in method_files(meth)):
+    for name in map(model_file, networks_of(held)):
         if name not in files:
             raise BundleError(f"{mf}: field 'files' lists no checksum for {name}")
     present = {p.name for p in path.iterdir()} - {MANIFEST}
@@ -202,12 +203,13 @@ def read_manifest(path, methods=None, robot: RobotLimits | None = None, key: byt
     if unknown:
         raise BundleError(f"{path / unknown[0]}: not listed in the manifest (a bundle holds only what it lists; "
                           f"unknown: {unknown})")
-    for meth in held if methods is None else methods:  # a variant reads its base method's networks
-        lacking = [k for k in get_method(meth).networks if model_file(k) not in files]
+    wanted = held if methods is None else list(methods)
+    for meth in wanted:
+        lacking = [k for k in networks_of([meth]) if model_file(k) not in files]
         if lacking:
             raise BundleError(f"{path}: the bundle holds {held} (networks {sorted(files)}), not the {lacking} "
                               f"that {meth!r} needs")
-    for name in dict.fromkeys(f for meth in (held if methods is None else methods) for f in method_files(meth)):
+    for name in map(model_file, networks_of(wanted)):
         f = path / name  # only the files of the methods asked for are read
         if not f.is_file():
             raise BundleError(f"{f}: missing (listed in the manifest)")
@@ -250,7 +252,7 @@ def load_bundle(path, methods=None, robot: RobotLimits | None = None, key: bytes
     path = Path(path)
     manifest = read_manifest(path, methods, robot, key)
     models = {}
-    for name in dict.fromkeys(k for meth in (methods or manifest["methods"]) for k in get_method(meth).networks):
+    for name in networks_of(methods or manifest["methods"]):
         try:
             models[name] = OnnxNetwork(path / model_file(name), threads)
         except Exception as e:  # a checksum-verified file that is no ONNX model this runtime reads

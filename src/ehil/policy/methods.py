@@ -90,6 +90,10 @@ class Method:
         """The same for one scene's test rows."""
         raise NotImplementedError
 
+    def class_names(self, kind: str, nets: dict) -> list[str]:
+        """The class names of one of its ``classifiers`` (the axes of its confusion matrix)."""
+        raise NotImplementedError
+
     def trial_fields(self, controller, trace: pd.DataFrame) -> dict:
         """What a closed-loop trial's record says of the method (lambda, goal state, states visited)."""
         return {"lambda": None, "s_goal": None, "states_visited": ""}
