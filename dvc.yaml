@@ -11,7 +11,13 @@ stages:
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
-      - src/ehil/sim
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
     params:
       - seed
       - world
@@ -20,6 +26,32 @@ stages:
       - ${data.episodes.out_dir}
     metrics:
       - metrics/episodes.json:
+          cache: false
+
+  world_failure_modes:
+    cmd: python pipelines/world_failure_modes.py
+    deps:
+      - pipelines/world_failure_modes.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
+      - src/ehil/sim/failure_modes.py
+    params:
+      - seed
+      - world
+    outs:
+      - plots/world_failure_modes.png:
+          cache: false
+    metrics:
+      - metrics/world_failure_modes.json:
           cache: false
 
   ingest:
@@ -275,7 +307,13 @@ stages:
       - src/ehil/policy
       - src/ehil/deploy
       - src/ehil/rollout
-      - src/ehil/sim
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
       - src/ehil/evaluation
       - ${data.label.out_dir}
       - ${train.out_dir}/phase
@@ -359,7 +397,13 @@ stages:
       - src/ehil/policy
       - src/ehil/deploy
       - src/ehil/rollout
-      - src/ehil/sim
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
       - src/ehil/explain
       - ${train.out_dir}/phase
       - ${train.out_dir}/state
@@ -376,3 +420,58 @@ stages:
     metrics:
       - metrics/explain.json:
           cache: false
+
+  diagnose:
+    cmd: python pipelines/diagnose.py
+    deps:
+      - pipelines/diagnose.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/policy
+      - src/ehil/deploy
+      - src/ehil/rollout
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
+      - src/ehil/evaluation
+      - ${data.ingest.out_dir}
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+      - ${train.out_dir}/action
+      - ${train.out_dir}/lambda.json
+      - ${evaluate.out_dir}
+      - plots/offline_predictions.parquet
+    params:
+      - seed
+      - world
+      - deploy.alpha_quantile
+      - evaluate  # the success suite's trials are planned by plan_trials, which reads every suite
+      - data.episodes.operators
+      - data.ingest.resolution
+      - data.ingest.fps
+      - data.label.n_states
+    outs:
+      - ${evaluate.diagnose.out_dir}
+      - plots/diagnose_ladder.png:
+          cache: false
+    metrics:
+      - metrics/diagnose.json:
+          cache: false
+    plots:
+      - plots/diagnose_ladder.csv:
+          cache: false
+          template: bar_horizontal
+          x: rate
+          y: rung

@@ -5,9 +5,9 @@ world:
   resolution: [320, 240]
   video_codec: mp4v
   physics: {fps: 25, substeps: 4, discharge_coefficient: 0.6, dribble_flow_ml_s: 2.0,
-    dribble_max_fraction: 0.6, slosh_accel_threshold: 6.0, slosh_gain: 0.008, slosh_decay_s: 0.5,
-    surge_splash_fraction: 0.6, theta_max_deg: 89.5, time_limit_s: 40.0, spill_tolerance_ml: 1.0,
-    success_fill: 0.9, goal_tolerance_fraction: 0.125}
+    dribble_max_fraction: 0.6, kinematic_viscosity_m2_s: 1.0e-06, slosh_breaking_steepness: 0.218,
+    theta_max_deg: 90.0, trickle_ml_s: 0.5, hold_end_s: 2.0, puddle_depth_mm: 3.0,
+    time_limit_s: 40.0, spill_tolerance_ml: 1.0, success_fill: 0.9, goal_tolerance_fraction: 0.125}
 data:
   episodes:
     out_dir: data/episodes
@@ -104,6 +104,7 @@ evaluate:
     lambdas: [0.0, 0.1, 0.2, 0.3, 0.4]
     scenes: [21, 22, 23, 24]
     trials_per_scene: 2
+  diagnose: {out_dir: data/diagnose}
 explain:
   out_dir: data/explain
   min_run: 3

@@ -12,8 +12,8 @@ from omegaconf import OmegaConf
 
 from ehil.config import compose
 
-STAGES = ("episodes", "ingest", "label", "train_phase", "train_state", "train_action", "train_bc", "evaluate_offline",
-          "tune_lambda", "evaluate_online", "export", "explain")
+STAGES = ("episodes", "world_failure_modes", "ingest", "label", "train_phase", "train_state", "train_action",
+          "train_bc", "evaluate_offline", "tune_lambda", "evaluate_online", "export", "explain", "diagnose")
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +40,9 @@ def test_repro_produces_the_labelled_dataset(repro):
     assert (proj / "data/dataset/frames.npy").is_file()
     assert (proj / "plots/label_timelines.png").is_file()
     metrics = yaml.safe_load((proj / "metrics/label.json").read_text())
-    assert metrics["episodes"] == 14 and metrics["episodes_by_split"]["train"] >= 6
+    # Smoke pours take half the time: about half of the 12 seen-scene pours overflow (late stops) and
+    # the label stage keeps them out; at least min_good_episodes (4) remain for training.
+    assert metrics["episodes"] == 14 and metrics["episodes_by_split"]["train"] >= 4
     status = run(*dvc, "status")
     assert "up to date" in status.stdout, status.stdout
     dag = run(*dvc, "dag").stdout
@@ -92,6 +94,27 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert bundle.manifest["lambda"] == tuning["lambda"]
     assert bundle.manifest["metrics"]["online"]["success"]["ehil"]["overall"]["trials"] == 2
     assert yaml.safe_load((proj / "metrics/export.json").read_text())["matches_evaluated_bundle"] is True
+
+
+def test_repro_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro):
+    import pandas as pd
+
+    proj, _, _, _ = repro
+    ladder = yaml.safe_load((proj / "metrics/diagnose.json").read_text())
+    rungs = ladder["rungs"]
+    assert list(rungs) == ["operator", "oracle_both", "oracle_state", "oracle_phase", "ehil", "bc"]
+    for name, r in rungs.items():
+        assert r["overall"]["trials"] == 2 and 0.0 <= r["overall"]["ci95"][0] <= r["overall"]["ci95"][1] <= 1.0
+        assert r["diagnostic"] == name.startswith("oracle")
+    trials = pd.read_csv(proj / "data/diagnose/ladder_trials.csv")
+    online = pd.read_csv(proj / "data/online/trials.csv")
+    online = online[online.suite == "success"]
+    for rung, g in trials.groupby("rung"):  # every rung on the success suite's scenes and seeds
+        assert sorted(zip(g.scene, g.seed)) == sorted(zip(online[online.method == "ehil"].scene,
+                                                          online[online.method == "ehil"].seed)), rung
+    assert trials[trials.rung.str.startswith("oracle")].diagnostic.all()
+    assert 0.5 < ladder["slow_fill"] < 1.0
+    assert (proj / "plots/diagnose_ladder.png").is_file()
 
 
 def test_repro_explains_predictions_perturbations_and_failures(repro):

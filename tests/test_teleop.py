@@ -7,7 +7,7 @@ from ehil.sim.record import plan_demonstrations, run_teleop
 from ehil.sim.world import PouringWorld
 
 
-def test_teleoperator_succeeds_in_at_least_90_percent_of_seen_scene_trials():
+def test_teleoperator_succeeds_in_at_least_95_percent_of_seen_scene_trials():
     specs = plan_demonstrations(0, range(1, 21), 4, [], 0, 3)
     outcomes = []
     for spec in specs:
@@ -18,7 +18,7 @@ def test_teleoperator_succeeds_in_at_least_90_percent_of_seen_scene_trials():
         phase = phases_from_truth(a[:, 1], a[:, 2], a[:, 3], a[:, 0])
         assert set(phase) == {0, 1, 2, 3} and (np.diff(phase) >= 0).all(), spec.episode_id
     success = np.mean([o["success"] for o in outcomes])
-    assert len(outcomes) == 80 and success >= 0.9, success
+    assert len(outcomes) == 80 and success >= 0.95, success
     kinds = {c for o in outcomes for c in o["failure_causes"]}
     assert kinds <= {"miss", "overflow", "dribble", "surge", "underfill"}
     # Human-like: first flow within a few seconds, pours of a few to twenty seconds.

@@ -31,3 +31,5 @@ lambda_ablation:  # closed-loop success against lambda (EHIL)
   lambdas: [0.0, 0.1, 0.2, 0.3, 0.4]
   scenes: [21, 22, 23, 24]
   trials_per_scene: 2
+diagnose:  # stage diagnose: the ladder on the success suite's trials (operator, oracle EHIL rungs, EHIL, BC)
+  out_dir: data/diagnose

@@ -108,10 +108,10 @@ def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> lis
 _WORKER: dict = {}
 
 
-def _init_worker(bundle_dir: str, physics, resolution) -> None:
+def _init_worker(bundle_dir: str, physics, resolution, extra=None) -> None:
     bundle = load_bundle(bundle_dir)  # its networks run on one thread each: one trial per core
     _WORKER.update(runtimes={m: Runtime(bundle, m) for m in bundle.manifest["methods"]}, physics=physics,
-                   resolution=resolution)
+                   resolution=resolution, extra=extra or {})
 
 
 def _run_one(args):
@@ -134,18 +134,20 @@ def _pool(workers: int, init) -> ProcessPoolExecutor:
 
 
 def run_trials(bundle_dir, trials: list[Trial], physics=None, resolution=CAMERA_RESOLUTION, workers: int = 2,
-               video_dir=None, progress: bool = True, job=_run_one) -> tuple[pd.DataFrame, pd.DataFrame]:
+               video_dir=None, progress: bool = True, job=_run_one,
+               worker_extra: dict | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """All trials, in parallel on ``workers`` processes, with a progress bar. Returns the per-trial
     records and the per-step traces (every decision, with its probabilities and rules), in the
     trials' order. A trial that raises fails the run with a TrialError naming it. A worker
     process that dies (killed, out of memory) takes its trial with it: the unfinished trials are
     run again one at a time in a fresh process, and one whose process dies again fails the run
-    with a TrialError naming it. ``job``: what a worker runs for a trial (tests pass one that dies)."""
+    with a TrialError naming it. ``job``: what a worker runs for a trial (tests pass one that dies);
+    ``worker_extra``: what such a job needs beside the bundle (``_WORKER["extra"]`` in the worker)."""
     if video_dir:
         Path(video_dir).mkdir(parents=True, exist_ok=True)
     jobs = [(t, str(video_dir) if video_dir else None) for t in trials]
     bar = tqdm(total=len(jobs), desc="closed-loop trials", unit="trial", disable=not progress)
-    init = (str(bundle_dir), physics, tuple(resolution))
+    init = (str(bundle_dir), physics, tuple(resolution), worker_extra)
     done: dict[int, tuple] = {}
 
     def finished(i, result):

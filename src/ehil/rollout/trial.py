@@ -52,16 +52,24 @@ class TrialResult:
     frames: list | None = field(default=None, repr=False)
 
 
-def run_trial(runtime, trial: Trial, physics=None, resolution=CAMERA_RESOLUTION, keep_frames: bool = False) -> TrialResult:
+def run_trial(runtime, trial: Trial, physics=None, resolution=CAMERA_RESOLUTION, keep_frames: bool = False,
+              perception=None) -> TrialResult:
     """One closed-loop pour: the world renders a frame, the runtime decides, the robot moves to
-    the commanded tilt, until the world says the pour is over (or its time limit)."""
+    the commanded tilt, until the world says the pour is over (or its time limit).
+
+    ``perception(world, outputs) -> outputs`` replaces the networks' outputs before the method
+    decides. It is for diagnosis only (``ehil.evaluation.diagnose``'s oracle rungs read the
+    world's ground truth); a real controller never gets one."""
     world = PouringWorld(physics, resolution)
     obs = world.reset(trial.scene, trial.seed, trial.options())
     cap_ml = world.target.capacity * 1e6
     runtime.reset(goal_ml=trial.goal_ml, capacity_ml=cap_ml, lam=trial.lam)
     rows, frames = [], []
     while not obs.done:
-        d = runtime.step(obs.frame)
+        if perception is None:
+            d = runtime.step(obs.frame)
+        else:
+            d = runtime.method.decide(runtime.controller, perception(world, runtime.infer(obs.frame)))
         if keep_frames:
             frames.append(obs.frame)
         truth = obs.truth
@@ -69,6 +77,7 @@ def run_trial(runtime, trial: Trial, physics=None, resolution=CAMERA_RESOLUTION,
                "omega_model": d.omega_model, "theta_model": d.theta_model, "phase_candidate": d.phase_candidate,
                "state_candidate": d.state_candidate, "held": d.held, "rules": "; ".join(d.rules),
                "true_target_ml": truth.target_ml, "true_outflow_ml_s": truth.outflow_ml_s,
+               "true_inflow_ml_s": truth.inflow_ml_s, "true_in_flight_ml": truth.in_flight_ml,
                "true_spilled_ml": truth.spilled_ml}
         for name, probs in (("p_phase", d.phase_probs), ("p_state", d.state_probs)):
             for i, p in enumerate(probs or ()):

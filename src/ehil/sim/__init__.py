@@ -1,2 +1,2 @@
 """The pouring world: container geometry, lumped pouring physics, the simulated
-teleoperator and the camera picture (see shared/design/world.md)."""
+teleoperator and the camera picture (see docs/world.md)."""

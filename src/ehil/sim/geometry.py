@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
+from functools import lru_cache
 
 import numpy as np
 
@@ -148,23 +148,9 @@ class SourceCup:
     def capacity(self) -> float:
         return math.pi * self.radius**2 * self.height
 
-    @cached_property
+    @property
     def _tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        thetas = np.deg2rad(np.arange(0.0, 90.0 + 1e-9, self.grid_deg))
-        thetas[-1] = np.deg2rad(89.99)
-        # Column integral over the cup's diameter: at offset x from the axis the
-        # liquid column below the lip plane is z_c(x) = H - (R - x) tan(theta).
-        x = np.linspace(-self.radius, self.radius, 801)
-        chord = 2.0 * np.sqrt(np.maximum(self.radius**2 - x**2, 0.0))
-        dx = x[1] - x[0]
-        tan = np.tan(thetas)[:, None]
-        zc = self.height - (self.radius - x[None, :]) * tan
-        vol = (np.clip(zc, 0.0, self.height) * chord).sum(axis=1) * dx
-        wet = ((zc > 0.0) & (zc < self.height + 1e-12)) * chord
-        area = wet.sum(axis=1) * dx / np.cos(thetas)
-        vol[0] = self.capacity
-        area[0] = math.pi * self.radius**2
-        return thetas, vol, np.maximum(area, 1e-6)
+        return _pouring_tables(self.radius, self.height, self.grid_deg)
 
     def holdable_volume(self, theta: float) -> float:
         """V_s(theta) in m^3."""
@@ -187,24 +173,55 @@ class SourceCup:
         eps = math.radians(0.5)
         return (self.holdable_volume(max(theta - eps, 0.0)) - self.holdable_volume(theta + eps)) / (2 * eps)
 
-    @cached_property
+    @property
     def _level_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Volume below a level d under the lip, for each tilt: vol[i, j] at theta_i, d_j."""
-        thetas = np.deg2rad(np.arange(0.0, 90.0 + 1e-9, 2.0))
-        thetas[-1] = np.deg2rad(89.9)
-        depths = np.linspace(0.0, self.height + 2 * self.radius, 160)
-        x = np.linspace(-self.radius, self.radius, 121)
-        chord = 2.0 * np.sqrt(np.maximum(self.radius**2 - x**2, 0.0))
-        dx = x[1] - x[0]
-        th = thetas[:, None, None]
-        zc = self.height - (self.radius - x[None, None, :]) * np.tan(th) - depths[None, :, None] / np.cos(th)
-        vol = (np.clip(zc, 0.0, self.height) * chord).sum(axis=2) * dx
-        return thetas, depths, vol
+        return _level_tables(self.radius, self.height)
 
     def level_below_lip(self, theta: float, volume: float) -> float:
-        """How far (vertically, m) the free surface lies below the lip when the cup holds ``volume``."""
+        """How far (vertically, m) the free surface lies below the lip when the cup holds ``volume``;
+        negative when the surface stands above the lip (the head over it, the cup's mouth bounding it)."""
         thetas, depths, vol = self._level_table
         i = int(np.clip(np.searchsorted(thetas, theta), 1, len(thetas) - 1))
         w = (theta - thetas[i - 1]) / (thetas[i] - thetas[i - 1])
         row = (1 - w) * vol[i - 1] + w * vol[i]
         return float(np.interp(volume, row[::-1], depths[::-1]))
+
+
+@lru_cache(maxsize=8)
+def _pouring_tables(radius: float, height: float, grid_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """V_s(theta) and A_s(theta) on a ``grid_deg`` grid (computed once per cup size)."""
+    thetas = np.deg2rad(np.arange(0.0, 90.0 + 1e-9, grid_deg))
+    thetas[-1] = np.deg2rad(89.99)
+    # Column integral over the cup's diameter: at offset x from the axis the
+    # liquid column below the lip plane is z_c(x) = H - (R - x) tan(theta).
+    x = np.linspace(-radius, radius, 801)
+    chord = 2.0 * np.sqrt(np.maximum(radius**2 - x**2, 0.0))
+    dx = x[1] - x[0]
+    tan = np.tan(thetas)[:, None]
+    zc = height - (radius - x[None, :]) * tan
+    vol = (np.clip(zc, 0.0, height) * chord).sum(axis=1) * dx
+    wet = ((zc > 0.0) & (zc < height + 1e-12)) * chord
+    area = wet.sum(axis=1) * dx / np.cos(thetas)
+    vol[0] = math.pi * radius**2 * height
+    area[0] = math.pi * radius**2
+    # Lying on its side (90 deg) the cup holds nothing below its lip's plane: it can empty.
+    thetas[-1], vol[-1] = math.pi / 2, 0.0
+    return thetas, vol, np.maximum(area, 1e-6)
+
+
+@lru_cache(maxsize=8)
+def _level_tables(radius: float, height: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Volume below a level d under the lip (d < 0: above it), for each tilt: vol[i, j] at theta_i, d_j.
+    Fine (0.1 mm) within 2 cm of the lip, where heads and the approach to the critical angle live."""
+    thetas = np.deg2rad(np.arange(0.0, 90.0 + 1e-9, 2.0))
+    thetas[-1] = np.deg2rad(89.9)
+    far = height + 2 * radius
+    depths = np.unique(np.concatenate([np.linspace(-far, -0.02, 40), np.linspace(-0.02, 0.02, 401),
+                                       np.linspace(0.02, far, 120)]))
+    x = np.linspace(-radius, radius, 121)
+    chord = 2.0 * np.sqrt(np.maximum(radius**2 - x**2, 0.0))
+    dx = x[1] - x[0]
+    th = thetas[:, None, None]
+    zc = height - (radius - x[None, None, :]) * np.tan(th) - depths[None, :, None] / np.cos(th)
+    vol = (np.clip(zc, 0.0, height) * chord).sum(axis=2) * dx
+    return thetas, depths, vol

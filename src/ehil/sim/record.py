@@ -87,12 +87,14 @@ def record_demonstration(spec: DemoSpec, out_root: Path, resolution=CAMERA_RESOL
     rng = np.random.default_rng(spec.seed + 2)
     clock0 = float(rng.uniform(100.0, 1000.0))  # the rig's clock does not start at zero
     kin_rows, truth_rows = [], []
+    contact_steps = 0
     try:
         for i, (frame, kin, truth, mode) in enumerate(run_teleop(world, spec)):
             writer.write(frame)
             stamp = clock0 + i / fps + rng.normal(0.0, 0.002)  # logging jitter
             kin_rows.append([stamp, *kin])
             truth_rows.append({"frame": i, **truth.as_row(), "operator_mode": mode})
+            contact_steps += truth.contact
     finally:
         writer.release()
     kin = np.array(kin_rows)
@@ -132,7 +134,8 @@ def record_demonstration(spec: DemoSpec, out_root: Path, resolution=CAMERA_RESOL
     tmp.rename(out)  # a crash never leaves a half-written episode under its real name
     return {"episode_id": spec.episode_id, "scene": spec.scene, "frames": len(kin_rows),
             "success": outcome["success"], "fill_fraction": outcome["fill_fraction"],
-            "spilled_ml": outcome["spilled_ml"], "failure_causes": ",".join(outcome["failure_causes"])}
+            "spilled_ml": outcome["spilled_ml"], "failure_causes": ",".join(outcome["failure_causes"]),
+            "contact_steps": contact_steps}
 
 
 def _record_one(args):
@@ -180,4 +183,5 @@ def summarise_recordings(summary: pd.DataFrame, seen_scenes) -> dict:
         "teleop_success_rate_seen": float(seen.success.mean()) if len(seen) else float("nan"),
         "teleop_success_rate_all": float(summary.success.mean()),
         "teleop_failures": {str(k): int(v) for k, v in summary.failure_causes[~summary.success].value_counts().items()},
+        "teleop_contact_episodes": int((summary.contact_steps > 0).sum()),
     }

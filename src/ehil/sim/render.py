@@ -32,6 +32,10 @@ NOISE_PAD = 16
 PITCH = 0.3  # a horizontal circle's height-to-width ratio in the picture: the camera looks slightly down
 SHIFT = 3  # sub-pixel bits for OpenCV's polygon drawing
 ONE = 1 << SHIFT
+# A drink film (about 0.3 mm) drains down a 5 cm wall in a few tenths of a second (falling-film speed
+# g d^2 / 3 nu, about 0.3 m/s); draw the run-off that long after the overflow stops.
+OVERFLOW_DRAIN_S = 0.3
+VISIBLE_PUDDLE_ML = 0.02  # a smaller wet spot is under a millimetre across
 
 
 class Renderer:
@@ -72,6 +76,8 @@ class Renderer:
         self.gain_bgr = tuple(float(g) for g in self.gain * self.tint) + (0.0,)
         self.hand_start = rng.uniform(2.5, 5.0)
         self.occluder_start = rng.uniform(2.5, 5.0)
+        # A puddle is not a perfect circle: each gets a seeded outline (two harmonics) and a sheen.
+        self.puddle_shapes = rng.uniform(-1.0, 1.0, (16, 4))
 
     # --- helpers ---------------------------------------------------------------------
     def px(self, pts) -> np.ndarray:
@@ -122,9 +128,12 @@ class Renderer:
     # --- per frame ------------------------------------------------------------------------
     def render(self) -> np.ndarray:
         img = self.static.copy()
+        self._draw_puddles(img)
         self._draw_target(img)
+        self._draw_overflow(img)
         self._draw_additions(img)
         self._draw_cup(img)
+        self._draw_dribble(img)
         self._draw_stream(img)
         self._draw_disturbances(img)
         return self._camera(img)
@@ -210,21 +219,73 @@ class Renderer:
         cv2.fillPoly(img, [self.px(hub)], (75, 75, 80), cv2.LINE_AA, SHIFT)
 
     def _draw_stream(self, img):
+        """The jet on its ballistic path: the part that lands in the target ends at the drink's surface,
+        the part that misses falls past the rim to the table."""
         w = self.world
         if w.stream is None:
             return
         lx, ly, vx, vy, flow, inside = w.stream
-        end_y = w.surface_height if inside >= 0.5 else 0.0
-        t_end, _ = w._trajectory(vx, vy, lx, ly, min(end_y, ly))
-        ts = np.linspace(0.0, t_end, 10)
-        xs = lx + vx * ts
-        ys = ly + vy * ts - 0.5 * 9.81 * ts * ts
-        speed = np.hypot(vx, vy - 9.81 * ts)
-        # Width from continuity: the jet thins as it speeds up (a sheet no wider than the lip at first).
-        width = np.minimum(2.0 * np.sqrt(flow / (math.pi * np.maximum(speed, 0.3))), 0.012)
-        pts = self.px(np.stack([xs, ys], 1))
-        for i in range(len(ts) - 1):
-            cv2.line(img, tuple(pts[i]), tuple(pts[i + 1]), self.drink_color, self.length(1.4 * width[i]), cv2.LINE_AA, SHIFT)
+        for share, end_y in ((inside, w.surface_height), (1.0 - inside, 0.0)):
+            if share <= 0.02:
+                continue
+            t_end, _ = w._trajectory(vx, vy, lx, ly, min(end_y, ly))
+            ts = np.linspace(0.0, t_end, 10)
+            xs = lx + vx * ts
+            ys = ly + vy * ts - 0.5 * 9.81 * ts * ts
+            speed = np.hypot(vx, vy - 9.81 * ts)
+            # Width from continuity: the jet thins as it speeds up (a sheet no wider than the lip at first).
+            width = np.minimum(2.0 * np.sqrt(share * flow / (math.pi * np.maximum(speed, 0.3))), 0.012)
+            pts = self.px(np.stack([xs, ys], 1))
+            for i in range(len(ts) - 1):
+                cv2.line(img, tuple(pts[i]), tuple(pts[i + 1]), self.drink_color, self.length(1.4 * width[i]),
+                         cv2.LINE_AA, SHIFT)
+
+    def _draw_puddles(self, img):
+        """Spilled drink on the table, as wide as its volume makes a puddle of the world's puddle depth;
+        the front half of it (the table lies in front of the things standing on it)."""
+        w = self.world
+        depth = w.physics.puddle_depth_mm * 1e-3
+        phi = np.linspace(math.pi, 2 * math.pi, 25)
+        for i, p in enumerate(w.puddles):
+            if p.volume < VISIBLE_PUDDLE_ML * ML:
+                continue
+            r = p.radius(depth)
+            a2, b2, a3, b3 = self.puddle_shapes[i % len(self.puddle_shapes)]
+            rr = r * (1.0 + 0.12 * a2 * np.cos(2 * phi + 3 * b2) + 0.08 * a3 * np.cos(3 * phi + 3 * b3))
+            front = np.stack([p.x + rr * np.cos(phi), PITCH * rr * np.sin(phi)], 1)
+            self._blend_poly(img, front, self.drink_color, 0.8)
+            sheen = tuple(min(255, int(ch * 1.25 + 25)) for ch in self.drink_color)
+            t = np.linspace(0.0, 2 * math.pi, 16, endpoint=False)
+            glint = np.stack([p.x + 0.45 * r * np.cos(t), PITCH * r * (0.25 * np.sin(t) - 0.5)], 1)
+            self._blend_poly(img, glint, sheen, 0.3)
+
+    def _draw_overflow(self, img):
+        """Drink running over the target's rim and down its outside, while it overflows and for the
+        film's drainage time after."""
+        w = self.world
+        if w.t - w.last_overflow_t > OVERFLOW_DRAIN_S:
+            return
+        prof = w.target.profile(12)
+        for side in (-1.0, 1.0):
+            pts = np.stack([side * (prof[:, 1] + 0.0035), prof[:, 0] + w.layout.base], 1)
+            pts = np.concatenate([pts, [[side * (prof[0, 1] + 0.0035), 0.0]]])
+            cv2.polylines(img, [self.px(pts)], False, self.drink_color, self.length(0.0025), cv2.LINE_AA, SHIFT)
+
+    def _draw_dribble(self, img):
+        """The teapot effect: drink running from the lip down the cup's outside and dripping from its
+        lowest point."""
+        w = self.world
+        if w.t - w.last_dribble_t > 2.0 / w.physics.fps or w.dribble_from is None:
+            return
+        r, hgt = w.cup.radius, w.cup.height
+        run = [w.cup_to_world(r + 0.0015, v) for v in np.linspace(hgt, 0.0, 8)]
+        cv2.polylines(img, [self.px(run)], False, self.drink_color, self.length(0.0018), cv2.LINE_AA, SHIFT)
+        x0, y0 = w.dribble_from
+        fall = max(y0, 1e-3)
+        for k in range(3):  # drops strung below the corner, moving down with time
+            y = y0 - fall * ((w.t * 4.0 + k / 3.0) % 1.0)
+            cv2.circle(img, tuple(self.px([(x0, y)])[0]), self.length(0.0015) * ONE, self.drink_color, -1,
+                       cv2.LINE_AA, SHIFT)
 
     def _draw_disturbances(self, img):
         w = self.world

@@ -1,0 +1,28 @@
+"""DVC stage `world_failure_modes`: provoke each way a pour can fail in the pouring world and draw
+it (plots/world_failure_modes.png, a contact sheet), with the world's booking of every spill
+(metrics/world_failure_modes.json)."""
+
+from pathlib import Path
+
+from ehil.config import load_params, to_dict
+from ehil.sim.failure_modes import failure_mode_sheet
+from ehil.sim.world import PhysicsConfig
+from ehil.tracking import publish
+
+
+def main() -> None:
+    cfg = load_params()
+    out = Path("plots/world_failure_modes.png")
+    out.parent.mkdir(exist_ok=True)
+    bookings = failure_mode_sheet(out, tuple(int(v) for v in cfg.world.resolution), int(cfg.seed),
+                                  PhysicsConfig(**to_dict(cfg.world.physics)))
+    scalars = {f"{name}_spilled_{cause}_ml": v for name, b in bookings.items()
+               for cause, v in b["spilled_by_cause_ml"].items()}
+    scalars.update({f"{name}_contact_steps": b["contact_steps"] for name, b in bookings.items()})
+    publish("world_failure_modes", cfg, bookings, scalars=scalars, artifacts=[out])
+    for name, b in bookings.items():
+        print(f"{name:9s} scene {b['scene']:2d}: {b['spilled_by_cause_ml']}, contact steps {b['contact_steps']}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,63 @@
+"""The diagnosis ladder: the true phase and state it feeds the oracle rungs agree with the
+labels, the oracle is one-hot truth, and no oracle can be exported."""
+
+import numpy as np
+import pytest
+
+from ehil.data.label import phases_from_truth, states_from_phases
+from ehil.evaluation.diagnose import ORACLE_RUNGS, TruePerception, next_true_phase, true_state
+from ehil.policy.methods import METHODS
+from ehil.sim.record import plan_demonstrations, run_teleop
+from ehil.sim.world import PouringWorld
+
+
+def demonstration(scene=17, trial=0):
+    spec = plan_demonstrations(0, [scene], trial + 1, [], 0, 3)[-1]
+    w = PouringWorld(render=False)
+    rows = [(-k[5], t.outflow_ml_s, t.inflow_ml_s, t.in_flight_ml, t.target_ml) for _, k, t, _ in run_teleop(w, spec)]
+    return w, np.array(rows)
+
+
+@pytest.mark.parametrize("scene", [1, 17, 23])
+def test_true_phase_follows_the_labels_where_they_are_defined_by_the_world(scene):
+    w, a = demonstration(scene)
+    omega, outflow, inflow, in_flight, target = a.T
+    labels = phases_from_truth(outflow, inflow, in_flight, omega)
+    cap = w.target.capacity * 1e6
+    first_slow = int(np.flatnonzero(labels == 2)[0])
+    slow_fill = (target[first_slow] + in_flight[first_slow]) / cap  # this pour's own
+    phase, truth = 0, []
+    for i in range(len(a)):
+        phase = next_true_phase(phase, outflow[i], inflow[i], in_flight[i], (target[i] + in_flight[i]) / cap, slow_fill)
+        truth.append(phase)
+    truth = np.array(truth)
+    assert (np.diff(truth) >= 0).all() and set(truth) == {0, 1, 2, 3}
+    # Drink leaving the lip and the stream's end are the labels' own rules: the same frames.
+    assert np.flatnonzero(truth >= 1)[0] == np.flatnonzero(labels >= 1)[0]
+    assert abs(int(np.flatnonzero(truth >= 2)[0]) - first_slow) <= 1
+    assert abs(int(np.flatnonzero(truth == 3)[0]) - int(np.flatnonzero(labels == 3)[0])) <= 3
+    states = [true_state(p, v, cap, 8) for p, v in zip(truth, target)]
+    assert np.mean(np.array(states) == states_from_phases(truth, target, cap, 8)) == 1.0
+
+
+def test_true_perception_is_one_hot_truth_and_keeps_what_it_does_not_replace():
+    w = PouringWorld(render=False)
+    w.reset(17, seed=0)
+    f1 = np.array([0.1, 0.7, 0.1, 0.1])
+    f2 = np.full(10, 0.1)
+    only_state = TruePerception(phase=False, state=True, n_states=8, slow_fill=0.9)
+    out = only_state(w, {"phase_probs": f1, "state_probs": f2, "omega": 0.1})
+    assert out["phase_probs"] is f1 and out["omega"] == 0.1
+    assert out["state_probs"].sum() == 1.0 and int(np.argmax(out["state_probs"])) == 0  # upright, nothing poured
+    both = TruePerception(phase=True, state=True, n_states=8, slow_fill=0.9)
+    out = both(w, {"phase_probs": f1, "state_probs": f2, "omega": 0.1})
+    assert int(np.argmax(out["phase_probs"])) == 0 and out["phase_probs"].sum() == 1.0
+
+
+def test_no_oracle_is_a_method_a_bundle_could_hold():
+    assert not set(ORACLE_RUNGS) & set(METHODS)
+    from ehil.policy.methods import get_method
+
+    for rung in ORACLE_RUNGS:
+        with pytest.raises((KeyError, ValueError)):
+            get_method(rung)
