@@ -314,7 +314,9 @@ stages:
       - src/ehil/sim/scenes.py
       - src/ehil/sim/teleop.py
       - src/ehil/sim/world.py
-      - src/ehil/evaluation
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/online.py
+      - src/ehil/evaluation/lambda_tuning.py
       - ${data.label.out_dir}
       - ${train.out_dir}/phase
       - ${train.out_dir}/state
@@ -444,7 +446,10 @@ stages:
       - src/ehil/sim/scenes.py
       - src/ehil/sim/teleop.py
       - src/ehil/sim/world.py
-      - src/ehil/evaluation
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/online.py
+      - src/ehil/evaluation/lambda_tuning.py
+      - src/ehil/evaluation/diagnose.py
       - ${data.ingest.out_dir}
       - ${data.label.out_dir}
       - ${train.out_dir}/phase

@@ -113,9 +113,9 @@ def slowing_fill(labels: pd.DataFrame, index: pd.DataFrame, episodes: list[dict]
     return float(np.median(fill))
 
 
-def plan_ladder(ev, rungs=("operator", *ORACLE_RUNGS)) -> list[Trial]:
+def plan_ladder(ev, n_states: int, rungs=("operator", *ORACLE_RUNGS)) -> list[Trial]:
     """The success suite's trials, once per rung run here (EHIL and BC come from evaluate_online)."""
-    base = [t for t in online.plan_trials(ev, 8, suites=("success",), methods=("ehil",))]
+    base = online.plan_trials(ev, n_states, suites=("success",), methods=("ehil",))
     return [Trial(f"{SUITE}:{rung}", t.case, t.scene, t.seed, "ehil" if rung != "operator" else "operator")
             for rung in rungs for t in base]
 
@@ -137,6 +137,7 @@ def run_operator(trials: list[Trial], seed: int, operators: int, physics: Physic
     """The simulated teleoperator on each trial's scene and world seed (physics only: it needs no frames)."""
     rows = []
     for t in trials:
+        # The demonstration plan's operator for trial index (seed mod operators) of this scene, on this world seed.
         spec = plan_demonstrations(seed, [t.scene], 1 + t.seed % operators, [], 0, operators)[-1]
         spec = replace(spec, episode_id=t.trial_id, seed=t.seed)
         world = PouringWorld(physics, render=False)
@@ -264,7 +265,6 @@ def diagnose(cfg, models_dir, labels_dir, dataset_dir, online_dir, predictions_p
     import tempfile
 
     from ehil.config import to_dict
-    from ehil.deploy.bundle import read_manifest
     from ehil.deploy.export import write_bundle
     from ehil.evaluation.lambda_tuning import read_tuned_lambda
     from ehil.policy.constraints import limits_from_labels
@@ -276,7 +276,7 @@ def diagnose(cfg, models_dir, labels_dir, dataset_dir, online_dir, predictions_p
     slow_fill = slowing_fill(labels, index, episodes)
     physics = PhysicsConfig(**to_dict(cfg.world.physics))
     ev = cfg.evaluate
-    trials = plan_ladder(ev)
+    trials = plan_ladder(ev, int(cfg.data.label.n_states))
     op_trials = [t for t in trials if t.method == "operator"]
     oracle_trials = [t for t in trials if t.method != "operator"]
     operator = run_operator(op_trials, int(cfg.seed), int(cfg.data.episodes.operators), physics)
@@ -284,7 +284,6 @@ def diagnose(cfg, models_dir, labels_dir, dataset_dir, online_dir, predictions_p
     with tempfile.TemporaryDirectory() as tmp:
         write_bundle(tmp, models_dir, limits, read_tuned_lambda(models_dir), cfg.data.ingest.resolution,
                      int(cfg.data.ingest.fps), methods=("ehil",))
-        read_manifest(tmp)
         oracle, oracle_traces = online.run_trials(tmp, oracle_trials, physics, cfg.world.resolution, int(ev.workers),
                                                   None, progress, job=_run_rung, worker_extra={"slow_fill": slow_fill})
     paper = pd.read_csv(Path(online_dir) / "trials.csv")
