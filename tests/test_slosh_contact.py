@@ -72,11 +72,12 @@ def test_a_single_15_deg_s_step_from_rest_spills_nothing():
     assert w.outcome()["spilled_ml"] == 0.0
 
 
-def shake_at_resonance(w, amplitude_deg, seconds=3.0):
+def shake(w, amplitude_deg, frequency_factor=1.0, seconds=3.0):
+    """Rock the cup about its current tilt at ``frequency_factor`` times the slosh mode's frequency."""
     th0 = w.theta
     w1, _ = w.slosh_mode()
     for i in range(int(seconds / w.dt)):
-        want = th0 + amplitude_deg * DEG * math.sin(w1 * (i + 1) * w.dt)
+        want = th0 + amplitude_deg * DEG * math.sin(frequency_factor * w1 * (i + 1) * w.dt)
         w.step((want - w.theta) / w.dt)
 
 
@@ -88,7 +89,7 @@ def test_shaking_at_the_first_mode_throws_drink_over_the_lip():
     w.layout = Layout(w.layout.base, (w.layout.pivot[0] - 0.075, w.layout.pivot[1]), w.layout.grip_height)
     settle_at(w, w.cup.critical_angle(w.source) - 4 * DEG)
     assert w.outflow == 0.0 and sum(w.spilled.values()) == 0.0
-    shake_at_resonance(w, 3.0)
+    shake(w, 3.0)
     crest = 0.218 * math.pi * w.cup.radius / XI  # breaking: height / wavelength 0.218 (Penney & Price)
     assert w.spilled["surge"] > 1.0 * ML
     # The same shake at a third of the frequency (far below resonance) throws out far less.
@@ -96,10 +97,7 @@ def test_shaking_at_the_first_mode_throws_drink_over_the_lip():
     calm.reset(3, seed=0)
     calm.layout = w.layout
     settle_at(calm, calm.cup.critical_angle(calm.source) - 4 * DEG)
-    th0 = calm.theta
-    w1, _ = calm.slosh_mode()
-    for i in range(int(3.0 / calm.dt)):
-        calm.step((th0 + 3.0 * DEG * math.sin(w1 / 3 * (i + 1) * calm.dt) - calm.theta) / calm.dt)
+    shake(calm, 3.0, frequency_factor=1 / 3)
     assert sum(calm.spilled.values()) < 0.1 * sum(w.spilled.values())
     assert abs(w.slosh) <= crest + 1e-12
 
