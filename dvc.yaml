@@ -73,6 +73,26 @@ stages:
       - metrics/ingest.json:
           cache: false
 
+  ingest_target_view:  # the same episodes as F2's view of the target sees them (method ehil_target_view)
+    cmd: python pipelines/ingest.py target_view
+    deps:
+      - pipelines/ingest.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - ${data.ingest.input_dir}
+    params:
+      - data.ingest
+      - data.target_view
+    outs:
+      - ${data.target_view.out_dir}
+    metrics:
+      - metrics/ingest_target_view.json:
+          cache: false
+
   label:
     cmd: python pipelines/label.py
     deps:
@@ -159,6 +179,38 @@ stages:
       - metrics/train_state.json:
           cache: false
 
+  train_state_target:
+    cmd: python pipelines/train_state_target.py
+    deps:
+      - pipelines/train_state_target.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/training
+      - ${data.ingest.out_dir}/index.parquet  # the view's frames must be these, in this order
+      - ${data.target_view.out_dir}
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+    params:
+      - seed
+      - model
+      - train
+      - trainer
+      - data.ingest.fps
+      - data.label.n_states
+      - data.target_view
+    outs:
+      - ${train.out_dir}/state_target
+    metrics:
+      - metrics/train_state_target.json:
+          cache: false
+
   train_action:
     cmd: python pipelines/train_action.py
     deps:
@@ -228,13 +280,19 @@ stages:
       - ${train.out_dir}/state
       - ${train.out_dir}/action
       - ${train.out_dir}/bc
+      - ${train.out_dir}/state_target
+      - ${data.target_view.out_dir}
     params:
       - train.frame_stride  # train accuracy is over the frames trained on
+      - deploy.methods  # the bundle's methods: Table III for each
+      - data.target_view.out_dir
     outs:
       - plots/offline_predictions.parquet
       - plots/confusion_phase.png:
           cache: false
       - plots/confusion_state.png:
+          cache: false
+      - plots/confusion_state_target.png:
           cache: false
     metrics:
       - metrics/offline.json:
@@ -246,6 +304,11 @@ stages:
           x: predicted
           y: actual
       - plots/confusion_state.csv:
+          cache: false
+          template: confusion
+          x: predicted
+          y: actual
+      - plots/confusion_state_target.csv:
           cache: false
           template: confusion
           x: predicted
@@ -305,7 +368,10 @@ stages:
       - src/ehil/data/label.py
       - src/ehil/models
       - src/ehil/policy
-      - src/ehil/deploy
+      - src/ehil/deploy/__init__.py
+      - src/ehil/deploy/bundle.py
+      - src/ehil/deploy/export.py
+      - src/ehil/deploy/runtime.py
       - src/ehil/rollout
       - src/ehil/sim/__init__.py
       - src/ehil/sim/geometry.py
@@ -322,10 +388,12 @@ stages:
       - ${train.out_dir}/state
       - ${train.out_dir}/action
       - ${train.out_dir}/bc
+      - ${train.out_dir}/state_target
       - ${train.out_dir}/lambda.json
     params:
       - world
       - deploy.alpha_quantile
+      - deploy.methods
       - evaluate
       - data.ingest.resolution
       - data.ingest.fps
@@ -366,6 +434,7 @@ stages:
       - ${train.out_dir}/state
       - ${train.out_dir}/action
       - ${train.out_dir}/bc
+      - ${train.out_dir}/state_target
       - ${train.out_dir}/lambda.json
       - metrics/tune_lambda.json
       - metrics/offline.json
@@ -373,6 +442,7 @@ stages:
     params:
       - profile
       - deploy.alpha_quantile
+      - deploy.methods
       - deploy.bundle_dir
       - deploy.registered_model
       - data.ingest.resolution
@@ -397,7 +467,9 @@ stages:
       - src/ehil/data/label.py
       - src/ehil/models
       - src/ehil/policy
-      - src/ehil/deploy
+      - src/ehil/deploy/__init__.py
+      - src/ehil/deploy/bundle.py
+      - src/ehil/deploy/runtime.py
       - src/ehil/rollout
       - src/ehil/sim/__init__.py
       - src/ehil/sim/geometry.py
@@ -437,7 +509,10 @@ stages:
       - src/ehil/data/label.py
       - src/ehil/models
       - src/ehil/policy
-      - src/ehil/deploy
+      - src/ehil/deploy/__init__.py
+      - src/ehil/deploy/bundle.py
+      - src/ehil/deploy/export.py
+      - src/ehil/deploy/runtime.py
       - src/ehil/rollout
       - src/ehil/sim/__init__.py
       - src/ehil/sim/geometry.py

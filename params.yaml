@@ -26,6 +26,10 @@ data:
     resolution: [128, 96]
     min_good_episodes: 20
     workers: 2
+  target_view:
+    out_dir: data/dataset_target_view
+    box: [0.365, 0.513, 0.865, 0.974]
+    resolution: [144, 100]
   label:
     out_dir: data/labelled
     n_states: 8
@@ -57,7 +61,7 @@ train:
   num_workers: 0
   frame_stride: 8
   augment: {brightness: 0.2, contrast: 0.2, color: 0.1, shift_px: 5}
-  epochs: {phase: 6, state: 24, action: 30, bc: 6}
+  epochs: {phase: 6, state: 24, state_target: 24, action: 30, bc: 6}
   bc_horizon_s: 0.4
   action_phases: [1, 2]
 trainer: {_target_: lightning.Trainer, accelerator: cpu, devices: 1, num_nodes: 1,
@@ -71,6 +75,7 @@ deploy:
     splits: [test, heldout]
     trace_episodes: 2
   bundle_dir: bundle
+  methods: [ehil, bc, ehil_target_view]
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online
@@ -80,9 +85,9 @@ evaluate:
   success:
     seen_scenes: [17, 18, 19, 20]
     unseen_scenes: [21, 22, 23, 24]
-    trials_per_scene: 10
+    trials_per_scene: 20
   adaptability:
-    trials_per_case: 5
+    trials_per_case: 10
     cases:
     - {case: C1, scene: 17, initial_state: 5}
     - {case: C2, scene: 18, initial_state: 2}

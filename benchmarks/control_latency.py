@@ -1,6 +1,6 @@
 """Benchmark (not a test): latency of one control step (camera frame in, omega/theta out:
 preprocessing, the bundle's ONNX networks in ONNX Runtime on one thread, B(.) and M(.)) for
-EHIL and BC, per profile, on one CPU core. Networks are untrained (random weights): the cost
+EHIL, BC and EHIL with F2 on the target's view (ehil_target_view), per profile, on one CPU core. Networks are untrained (random weights): the cost
 does not depend on the weights. The last line is the figures as JSON.
 
     python benchmarks/control_latency.py [--steps 300] [--profiles default,paper]
@@ -26,6 +26,7 @@ from ehil.deploy.runtime import Runtime
 from ehil.models import io
 from ehil.policy.constraints import SafetyLimits
 
+METHODS = ("ehil", "bc", "ehil_target_view")
 STATS = {"n_states": 8, "omega_bounds_per_state": {str(s): [-1.0, 1.0] for s in range(10)},
          "theta_bounds_per_phase": {str(c): [0.0, 1.5] for c in range(4)}, "omega_approach": 0.5, "omega_leave": -0.6}
 
@@ -35,12 +36,16 @@ def bundle_for(profile: str, out: Path) -> tuple[Path, tuple[int, int], tuple[in
     model_cfg = to_dict(cfg.model)
     n = int(cfg.data.label.n_states)
     state = io.build("state", model_cfg, n)
+    v = cfg.data.target_view
+    view = {"name": "target", "box": list(v.box), "resize": list(v.resolution)}
     for kind, net, extra in (("phase", io.build("phase", model_cfg, n), {}), ("state", state, {}),
                              ("action", io.build("action", model_cfg, n, state.embed_features), {"output_scale": 0.1}),
-                             ("bc", io.build("bc", model_cfg, n), {"output_scale": 1.0, "horizon_s": 0.4})):
-        io.save(out / "models" / kind / "model.pt", net, kind, model_cfg, n, **extra)
+                             ("bc", io.build("bc", model_cfg, n), {"output_scale": 1.0, "horizon_s": 0.4}),
+                             ("state_target", io.build("state", model_cfg, n), {"view": view})):
+        io.save(out / "models" / kind / "model.pt", net, "state" if kind == "state_target" else kind, model_cfg, n,
+                **extra)
     write_bundle(out / "bundle", out / "models", SafetyLimits.from_stats(STATS, alpha_max=3.5), 0.2,
-                 cfg.data.ingest.resolution)
+                 cfg.data.ingest.resolution, methods=METHODS)
     return out / "bundle", tuple(cfg.data.ingest.resolution), tuple(cfg.world.resolution)
 
 
@@ -51,7 +56,7 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)  # one core, as a robot's control process would get (the runtime's ONNX Runtime: 1 thread)
     print(f"onnxruntime {onnxruntime.__version__}, 1 thread; latency of Runtime.step(frame) per control step")
-    print(f"{'profile':<8} {'method':<6} {'camera':>9} {'network':>9} {'median ms':>10} {'p99 ms':>8} {'steps':>6}")
+    print(f"{'profile':<8} {'method':<16} {'camera':>9} {'network':>9} {'median ms':>10} {'p99 ms':>8} {'steps':>6}")
     rng = np.random.default_rng(0)
     figures = {}
     for profile in args.profiles.split(","):
@@ -59,7 +64,7 @@ def main() -> None:
             path, (w, h), (cw, ch) = bundle_for(profile, Path(tmp))
             frames = rng.integers(0, 255, (16, ch, cw, 3), dtype=np.uint8)
             steps = args.steps if profile != "paper" else max(20, args.steps // 10)
-            for method in ("ehil", "bc"):
+            for method in METHODS:
                 rt = Runtime.load(path, method)
                 rt.reset()
                 for i in range(5):  # warm-up
@@ -69,7 +74,7 @@ def main() -> None:
                     t0 = time.perf_counter()
                     rt.step(frames[i % 16])
                     times.append(1e3 * (time.perf_counter() - t0))
-                print(f"{profile:<8} {method:<6} {cw:>4}x{ch:<4} {w:>4}x{h:<4} {np.median(times):>10.2f} "
+                print(f"{profile:<8} {method:<16} {cw:>4}x{ch:<4} {w:>4}x{h:<4} {np.median(times):>10.2f} "
                       f"{np.percentile(times, 99):>8.2f} {steps:>6}")
                 figures[f"{profile}_{method}"] = {"median_ms": round(float(np.median(times)), 3),
                                                   "p99_ms": round(float(np.percentile(times, 99)), 3), "steps": steps}

@@ -6,21 +6,24 @@ from pathlib import Path
 
 from ehil.config import load_params, paths
 from ehil.evaluation.offline import evaluate_offline
+from ehil.policy.methods import networks_of, view_datasets
 from ehil.tracking import digest_files, publish
-from ehil.vocabulary import NETWORKS, model_path
+from ehil.vocabulary import model_path
 
 
 def main() -> None:
     cfg = load_params()
     p = paths(cfg)
     plots = Path("plots")
-    metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], plots, train_stride=int(cfg.train.frame_stride))
+    methods = list(cfg.deploy.methods)  # the bundle's
+    metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], plots, methods, int(cfg.train.frame_stride),
+                               views=view_datasets(cfg, methods))
     scalars = {f"{split}_{k}": v for split, row in metrics["table3"].items() for k, v in row.items()}
-    scalars["state_test_errors_adjacent_fraction"] = metrics["state_test_errors_adjacent_fraction"]
+    scalars.update({k: v for k, v in metrics.items() if k.endswith("_test_errors_adjacent_fraction")})
     scalars.update({f"test_scene{s}_{k}": v for s, row in metrics["per_scene_test"].items() for k, v in row.items()})
     publish("evaluate_offline", cfg, metrics, metrics_name="offline", scalars=scalars, metrics_artifact="offline_metrics.json",
-            data_hash=digest_files([p["labels"] / "labels.parquet", *(model_path(p["models"], k) for k in NETWORKS)]),
-            artifacts=[plots / f for f in ("confusion_phase.png", "confusion_state.png", "offline_per_scene.csv")])
+            data_hash=digest_files([p["labels"] / "labels.parquet", *(model_path(p["models"], k) for k in networks_of(methods))]),
+            artifacts=[*sorted(plots.glob("confusion_*.png")), plots / "offline_per_scene.csv"])
     print(json.dumps(metrics["table3"], indent=2))
 
 

@@ -1,4 +1,4 @@
-"""DVC stage `evaluate_online`: EHIL and BC closed loop in the pouring world from camera frames
+"""DVC stage `evaluate_online`: the bundle's methods (deploy.methods: EHIL, BC, variants) closed loop in the pouring world from camera frames
 (success on seen/unseen scenes, adaptability, manipulability, lambda ablation), each rate
 with its trials and a 95 % interval. The networks run from a bundle exported by the same
 code as the `export` stage, with the lambda tune_lambda chose, so what is evaluated is what
@@ -10,8 +10,9 @@ from pathlib import Path
 from ehil.config import load_params, paths
 from ehil.evaluation.lambda_tuning import read_tuned_lambda
 from ehil.evaluation.online import evaluate_models, plan_trials, plot_success, summarise, summary_table
+from ehil.policy.methods import networks_of
 from ehil.tracking import digest_files, numbers, publish
-from ehil.vocabulary import NETWORKS, model_path
+from ehil.vocabulary import model_path
 
 
 def main() -> None:
@@ -19,8 +20,9 @@ def main() -> None:
     p, ev = paths(cfg), cfg.evaluate
     out = Path(ev.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    trials = plan_trials(ev, int(cfg.data.label.n_states))
-    records, traces, files = evaluate_models(cfg, p["models"], p["labels"], trials, video_dir=out / "videos")
+    methods = list(cfg.deploy.methods)
+    trials = plan_trials(ev, int(cfg.data.label.n_states), methods=methods)
+    records, traces, files = evaluate_models(cfg, p["models"], p["labels"], trials, methods, video_dir=out / "videos")
     records.to_csv(out / "trials.csv", index=False)
     traces.to_parquet(out / "traces.parquet", index=False)
     summary = {**summarise(records), "lambda": read_tuned_lambda(p["models"]), "bundle_files_sha256": files}
@@ -30,7 +32,7 @@ def main() -> None:
     videos = [(v, "videos") for v in sorted((out / "videos").glob("*.mp4"))]
     publish("evaluate_online", cfg, summary, metrics_name="online", metrics_artifact="online_metrics.json",
             scalars=numbers({k: v for k, v in summary.items() if k != "bundle_files_sha256"}),
-            data_hash=digest_files([model_path(p["models"], k) for k in NETWORKS]),
+            data_hash=digest_files([model_path(p["models"], k) for k in networks_of(methods)]),
             artifacts=[out / "trials.csv", plots / "online_success.png", plots / "online_success.csv", *videos])
     for method, r in summary.get("success", {}).items():
         print(f"{method}: seen {r['seen']['successes']}/{r['seen']['trials']}, "

@@ -12,26 +12,32 @@ import mlflow
 from ehil.config import load_params, paths
 from ehil.deploy.bundle import load_bundle
 from ehil.deploy.export import write_bundle
+from ehil.deploy.pyfunc_model import log_pouring_model
 from ehil.evaluation.lambda_tuning import read_tuned_lambda
 from ehil.policy.constraints import limits_from_labels
+from ehil.policy.methods import networks_of
 from ehil.tracking import data_hash, digest_files, git_commit, publish
-from ehil.vocabulary import NETWORKS, model_path
+from ehil.vocabulary import model_path
 
 
 def register(report: dict, bundle, name: str):
-    """A new version of the registered model ``name`` pointing at the run's bundle artefacts."""
+    """The bundle as the run's artefacts and as a logged MLflow model (pyfunc, with its signature),
+    registered as a new version of ``name``: ``mlflow.pyfunc.load_model("models:/<name>/<version>")``
+    and ``mlflow models serve`` run it."""
     def inside(run):
         mlflow.log_artifacts(str(bundle.path), "bundle")
         client = mlflow.MlflowClient()
         try:
             client.get_registered_model(name)
         except mlflow.exceptions.MlflowException:
-            client.create_registered_model(name, description="EHIL pouring controller: deployment bundles "
-                                                             "(manifest.json + ONNX networks)")
-        version = client.create_model_version(name, f"{run.info.artifact_uri}/bundle", run.info.run_id,
-                                              tags={"lambda": str(bundle.manifest["lambda"]),
-                                                    "git.commit": bundle.manifest["git_commit"]})
-        report["registered"] = {"name": name, "version": int(version.version)}
+            client.create_registered_model(name, description="EHIL pouring controller: the deployment bundle "
+                                                             "(manifest.json + ONNX networks) as a pyfunc model")
+        info = log_pouring_model(bundle.path, name)
+        version = str(info.registered_model_version)
+        for k, v in {"lambda": str(bundle.manifest["lambda"]), "git.commit": bundle.manifest["git_commit"],
+                     "methods": ",".join(bundle.manifest["methods"])}.items():
+            client.set_model_version_tag(name, version, k, v)
+        report["registered"] = {"name": name, "version": int(version), "model_uri": f"models:/{name}/{version}"}
     return inside
 
 
@@ -50,14 +56,15 @@ def main() -> None:
     extra = {"git_commit": git_commit(), "data_hash": data_hash(cfg), "profile": str(cfg.profile),
              "lambda_tuning": {k: tuning[k] for k in ("lambda", "episodes", "per_scene_helps")},
              "metrics": {"offline": offline["table3"], "online": online_summary}}
+    methods = list(dep.methods)
     write_bundle(out, p["models"], limits, read_tuned_lambda(p["models"]), cfg.data.ingest.resolution,
-                 int(cfg.data.ingest.fps), extra)
+                 int(cfg.data.ingest.fps), extra, methods=methods)
     bundle = load_bundle(out)  # refuse to ship what does not load
     same = {f: bundle.manifest["files"][f] == h for f, h in online.get("bundle_files_sha256", {}).items()}
     report = {"bundle": str(out), "files": {f: (out / f).stat().st_size for f in bundle.manifest["files"]},
               "lambda": bundle.manifest["lambda"], "matches_evaluated_bundle": all(same.values()) if same else None}
     publish("export", cfg, report, scalars={}, metrics_artifact="export.json",
-            data_hash=digest_files([model_path(p["models"], k) for k in NETWORKS]),
+            data_hash=digest_files([model_path(p["models"], k) for k in networks_of(methods)]),
             inside=register(report, bundle, str(dep.registered_model)))
     print(json.dumps(report, indent=2))
 

@@ -8,6 +8,16 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# Deployment statistics of N = 8 as the label stage writes them (the safety limits of test bundles).
+STATS = {
+    "n_states": 8,
+    "omega_bounds_per_state": {"0": [0.0, 1.6], "1": [0.0, 0.5], **{str(s): [0.015, 0.15] for s in range(2, 8)},
+                               "8": [-0.26, -0.02], "9": [-1.0, -0.01]},
+    "theta_bounds_per_phase": {"0": [0.0, 1.2], "1": [0.3, 1.4], "2": [1.0, 1.4], "3": [0.0, 1.4]},
+    "omega_approach": 0.5,
+    "omega_leave": -0.6,
+}
+
 
 @pytest.fixture(autouse=True)
 def _isolated_mlflow(tmp_path, monkeypatch):
@@ -51,3 +61,19 @@ def dataset(recorded, tmp_path_factory):
     out = tmp_path_factory.mktemp("dataset") / "dataset"
     ingest(src, out, (64, 48), workers=1, progress=False)
     return out
+
+
+def write_untrained_networks(models_dir, model_cfg: dict, n_states: int, view: dict | None = None) -> Path:
+    """Untrained networks of every kind (and, with ``view``, the target-view F2) under ``models_dir``,
+    saved as the training stages save them: what export and the runtime cannot tell from trained ones."""
+    from ehil.models import io
+
+    state = io.build("state", model_cfg, n_states)
+    nets = [("phase", io.build("phase", model_cfg, n_states), "phase", {}), ("state", state, "state", {}),
+            ("action", io.build("action", model_cfg, n_states, state.embed_features), "action", {"output_scale": 0.1}),
+            ("bc", io.build("bc", model_cfg, n_states), "bc", {"output_scale": 1.0, "horizon_s": 0.4})]
+    if view is not None:
+        nets.append(("state_target", io.build("state", model_cfg, n_states), "state", {"view": view}))
+    for folder, net, kind, extra in nets:
+        io.save(Path(models_dir) / folder / "model.pt", net, kind, model_cfg, n_states, **extra)
+    return Path(models_dir)

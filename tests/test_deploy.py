@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from conftest import STATS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -19,14 +20,6 @@ from ehil.policy.controller import BcController, EhilController
 from ehil.policy.transition import desired_states, determine, goal_state, sanitize_probabilities
 
 N = 8
-STATS = {
-    "n_states": N,
-    "omega_bounds_per_state": {"0": [0.0, 1.6], "1": [0.0, 0.5], **{str(s): [0.015, 0.15] for s in range(2, N)},
-                               str(N): [-0.26, -0.02], str(N + 1): [-1.0, -0.01]},
-    "theta_bounds_per_phase": {"0": [0.0, 1.2], "1": [0.3, 1.4], "2": [1.0, 1.4], "3": [0.0, 1.4]},
-    "omega_approach": 0.5,
-    "omega_leave": -0.6,
-}
 
 
 def limits(alpha=None):
@@ -179,17 +172,13 @@ def test_bc_stays_within_the_robots_limits(outputs):
 @pytest.fixture(scope="module")
 def tiny_bundle(tmp_path_factory, smoke_cfg):
     """Untrained networks of the smoke profile's size, exported: the runtime cannot tell."""
+    from conftest import write_untrained_networks
+
     from ehil.config import to_dict
-    from ehil.models import io
 
     root = tmp_path_factory.mktemp("bundle")
     torch.manual_seed(0)
-    model_cfg = to_dict(smoke_cfg.model)
-    state = io.build("state", model_cfg, N)
-    for kind, net, extra in (("phase", io.build("phase", model_cfg, N), {}), ("state", state, {}),
-                             ("action", io.build("action", model_cfg, N, state.embed_features), {"output_scale": 0.1}),
-                             ("bc", io.build("bc", model_cfg, N), {"output_scale": 1.0, "horizon_s": 0.4})):
-        io.save(root / "models" / kind / "model.pt", net, kind, model_cfg, N, **extra)
+    write_untrained_networks(root / "models", to_dict(smoke_cfg.model), N)
     write_bundle(root / "bundle", root / "models", limits(3.5), 0.2, (64, 48), extra={"git_commit": "test"})
     return root
 

@@ -61,3 +61,29 @@ def test_no_oracle_is_a_method_a_bundle_could_hold():
     for rung in ORACLE_RUNGS:
         with pytest.raises((KeyError, ValueError)):
             get_method(rung)
+
+
+def test_the_controller_slows_down_when_either_network_brings_it_to_state_n():
+    """Algorithm 2 slows down in state N, set by F1's 'slowing down' or by F2 reaching it: the delay
+    is measured from whichever came first, for EHIL and for each variant, per trial."""
+    import pandas as pd
+
+    from ehil.evaluation.diagnose import slowing_delays
+
+    n, cap = 8, 100.0
+    t = np.arange(10) * 0.04
+    # The truth: 94.3 % committed at step 6. Trial a: F2 reaches N at step 4 while F1 still says
+    # pouring; trial b: F1 says slowing down at step 8 (the state follows it to N).
+    truth = {"true_outflow_ml_s": 5.0, "true_inflow_ml_s": 5.0, "true_in_flight_ml": 0.0,
+             "true_target_ml": np.array([20, 40, 60, 80, 90, 92, 95, 96, 97, 97.5])}
+    a = pd.DataFrame({"trial_id": "a", "t": t, "phase": [0, 1, 1, 1, 1, 1, 1, 1, 1, 1],
+                      "state": [0, 2, 4, 6, 8, 8, 8, 8, 8, 8], **truth})
+    b = pd.DataFrame({"trial_id": "b", "t": t, "phase": [0, 1, 1, 1, 1, 1, 1, 1, 2, 2],
+                      "state": [0, 2, 4, 6, 7, 7, 7, 7, 8, 8], **truth})
+    records = pd.DataFrame({"trial_id": ["a", "b"], "method": ["ehil_target_view", "ehil"], "scene": [18, 18],
+                            "capacity_ml": [cap, cap]})
+    d = slowing_delays(records, pd.concat([a, b]), 0.943, n).set_index("trial_id")
+    assert d.loc["a", "t_controller_s"] == pytest.approx(0.16) and d.loc["b", "t_controller_s"] == pytest.approx(0.32)
+    assert d.loc["a", "t_true_s"] == pytest.approx(0.24)
+    assert d.loc["a", "delay_s"] == pytest.approx(-0.08) and d.loc["b", "delay_s"] == pytest.approx(0.08)
+    assert d.loc["a", "fill_at_controller_slow"] == pytest.approx(0.90) and d.loc["a", "method"] == "ehil_target_view"

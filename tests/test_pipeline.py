@@ -12,8 +12,9 @@ from omegaconf import OmegaConf
 
 from ehil.config import compose
 
-STAGES = ("episodes", "world_failure_modes", "ingest", "label", "train_phase", "train_state", "train_action",
-          "train_bc", "evaluate_offline", "tune_lambda", "evaluate_online", "export", "explain", "diagnose")
+STAGES = ("episodes", "world_failure_modes", "ingest", "ingest_target_view", "label", "train_phase", "train_state",
+          "train_state_target", "train_action", "train_bc", "evaluate_offline", "tune_lambda", "evaluate_online",
+          "export", "explain", "diagnose")
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +49,8 @@ def test_repro_produces_the_labelled_dataset(repro):
     dag = run(*dvc, "dag").stdout
     assert all(stage in dag for stage in STAGES)
     offline = yaml.safe_load((proj / "metrics/offline.json").read_text())
-    assert {"hierarchy1_accuracy", "hierarchy2_accuracy", "hierarchy3_mse", "bc_mse"} <= set(offline["table3"]["test"])
+    assert {"hierarchy1_accuracy", "hierarchy2_accuracy", "hierarchy3_mse", "bc_mse",
+            "hierarchy2_target_view_accuracy"} <= set(offline["table3"]["test"])
     # test accuracy over every test frame, train accuracy over the frames trained on (smoke: every 4th)
     import pandas as pd
 
@@ -78,14 +80,16 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert yaml.safe_load((proj / "models/lambda.json").read_text())["lambda"] == tuning["lambda"]
     online = yaml.safe_load((proj / "metrics/online.json").read_text())
     trials = pd.read_csv(proj / "data/online/trials.csv")
-    # smoke: 1 trial per scene, seen 18 + unseen 21, both methods on the same seeds
-    assert len(trials[trials.suite == "success"]) == 4
+    # smoke: 1 trial per scene, seen 18 + unseen 21, every method of the bundle on the same seeds
+    assert len(trials[trials.suite == "success"]) == 6
     assert set(trials[trials.method == "ehil"].seed) >= set(trials[trials.method == "bc"].seed)
-    for method in ("ehil", "bc"):
+    assert set(trials[trials.method == "ehil"].seed) == set(trials[trials.method == "ehil_target_view"].seed)
+    for method in ("ehil", "bc", "ehil_target_view"):
         r = online["success"][method]["overall"]
         assert r["trials"] == 2 and 0.0 <= r["ci95"][0] <= r["rate"] <= r["ci95"][1] <= 1.0
         assert set(online["success"][method]["failures"]) == {"miss", "overflow", "dribble", "surge", "underfill"}
-    assert set(online["adaptability"]) == {"C2", "C5"} and online["lambda_ablation"]["0.3"]["trials"] == 1
+    assert set(online["adaptability"]) == {"ehil", "ehil_target_view"}  # the methods with a logical graph
+    assert set(online["adaptability"]["ehil"]) == {"C2", "C5"} and online["lambda_ablation"]["0.3"]["trials"] == 1
     assert online["manipulability"]["ehil"]["28@90ml"]["goal_ml"] == 90
     traces = pd.read_parquet(proj / "data/online/traces.parquet")
     assert set(traces.trial_id) == set(trials.trial_id)
@@ -93,6 +97,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     bundle = load_bundle(proj / "bundle")
     assert bundle.manifest["lambda"] == tuning["lambda"]
     assert bundle.manifest["metrics"]["online"]["success"]["ehil"]["overall"]["trials"] == 2
+    assert "state_target.onnx" in bundle.manifest["files"] and bundle.manifest["views"]["target"]["resize"] == [72, 50]
     assert yaml.safe_load((proj / "metrics/export.json").read_text())["matches_evaluated_bundle"] is True
 
 
@@ -102,7 +107,7 @@ def test_repro_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro)
     proj, _, _, _ = repro
     ladder = yaml.safe_load((proj / "metrics/diagnose.json").read_text())
     rungs = ladder["rungs"]
-    assert list(rungs) == ["operator", "oracle_both", "oracle_state", "oracle_phase", "ehil", "bc"]
+    assert list(rungs) == ["operator", "oracle_both", "oracle_state", "oracle_phase", "ehil", "bc", "ehil_target_view"]
     for name, r in rungs.items():
         assert r["overall"]["trials"] == 2 and 0.0 <= r["overall"]["ci95"][0] <= r["overall"]["ci95"][1] <= 1.0
         assert r["diagnostic"] == name.startswith("oracle")

@@ -7,9 +7,9 @@ videos_per_suite: 1  # annotated videos of the first trials of each suite and me
 success:  # the paper's Table II: seen scenes 17-20, unseen 21-24
   seen_scenes: [17, 18, 19, 20]
   unseen_scenes: [21, 22, 23, 24]
-  trials_per_scene: 10
+  trials_per_scene: 20  # issue 12: at least 20 per scene, every method on the same trials
 adaptability:  # Table IV. A: target not empty at the start (initial state k); B: drink/ice added at k1 up to k2
-  trials_per_case: 5
+  trials_per_case: 10  # issue 12: at least 10 per case
   cases:
     - {case: C1, scene: 17, initial_state: 5}
     - {case: C2, scene: 18, initial_state: 2}

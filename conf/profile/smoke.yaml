@@ -13,6 +13,8 @@ data:
   ingest:
     resolution: [64, 48]
     min_good_episodes: 4
+  target_view:
+    resolution: [72, 50]
   label:
     train_scenes: [1, 3, 9, 18]
 model:
@@ -27,6 +29,7 @@ train:
   epochs:
     phase: 1
     state: 1
+    state_target: 1
     action: 2
     bc: 1
 deploy:

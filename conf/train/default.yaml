@@ -15,6 +15,7 @@ augment:  # the world's per-episode nuisances: lighting level and tint, camera p
 epochs:
   phase: 6
   state: 24  # F2 reads the fill level to 1/8 of the capacity: it needs the longest training
+  state_target: 24  # F2 on the target's view (method ehil_target_view), as long as F2
   action: 30
   bc: 6
 bc_horizon_s: 0.4  # BC's target: the tilt this far ahead (the tilt now is visible; the next pose is the action)

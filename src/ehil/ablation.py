@@ -22,9 +22,9 @@ from ehil.config import paths
 from ehil.evaluation.lambda_tuning import tune_and_write
 from ehil.evaluation.offline import evaluate_offline
 from ehil.evaluation.online import evaluate_models, plan_trials, summarise
-from ehil.policy.methods import get_method
+from ehil.policy.methods import get_method, view_datasets
 from ehil.tracking import child_run, data_hash, stage_run
-from ehil.training.stages import STAGES
+from ehil.training.stages import STAGES, stage_dataset
 
 
 def closed_loop(cfg: DictConfig, method, p: dict, out_dir: Path) -> dict:
@@ -45,10 +45,10 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
         mlflow.set_tags({"method": method.name, "seed": str(cfg.seed), "ehil.kind": "experiment"})
         for name in method.training_stages:
             with child_run(name) as child:
-                net, trainer, path = STAGES[name](cfg, read, child.info.run_id)
+                net, trainer, path = STAGES[name](cfg, data_hash(cfg, stage_dataset(cfg, name)), child.info.run_id)
                 mlflow.log_artifact(str(path), "model")
         metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], out_dir / "plots", methods=(method.name,),
-                                   train_stride=int(cfg.train.frame_stride))
+                                   train_stride=int(cfg.train.frame_stride), views=view_datasets(cfg, (method.name,)))
         flat = {f"{split}_{k}": v for split, row in metrics["table3"].items() for k, v in row.items()}
         mlflow.log_metrics(flat)
         for png in sorted((out_dir / "plots").glob("*.png")):

@@ -83,10 +83,12 @@ def _said(e: Exception) -> str:
     return f"{type(e).__name__}: {' '.join(str(e).split())[:300]}"
 
 
-def data_hash(cfg) -> str:
-    """What a training read: the labels, the index and the frames (fingerprinted)."""
+def data_hash(cfg, dataset=None) -> str:
+    """What a training read: the labels, the index and the frames (fingerprinted) of ``dataset``
+    (default: the ingested whole frames)."""
     p = paths(cfg)
-    return digest_files([p["labels"] / "labels.parquet", p["dataset"] / "index.parquet", p["dataset"] / "frames.npy"])
+    d = p["dataset"] if dataset is None else Path(dataset)
+    return digest_files([p["labels"] / "labels.parquet", d / "index.parquet", d / "frames.npy"])
 
 
 def write_metrics(stage: str, metrics: dict, json_default=None) -> Path:

@@ -1,7 +1,8 @@
 """Ingest: a folder of episodes in, one consolidated dataset out.
 
-Each episode is validated, its video decoded and resized to the training
-resolution, and its kinematics aligned to the video frames by timestamp. Bad
+Each episode is validated, its video decoded (cropped to a view's box, when one is
+given: ``ehil.vocabulary.crop_view``) and resized to the training resolution, and its
+kinematics aligned to the video frames by timestamp. Bad
 episodes are quarantined with a reason naming the file and what is wrong; the
 good ones are written as
 
@@ -26,6 +27,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from ehil.vocabulary import crop_view
 from ehil.vocabulary import episode_format as fmt
 from ehil.vocabulary.scenes import scene_ids
 
@@ -63,7 +65,7 @@ def _load_episode(args):
     import cv2
 
     cv2.setNumThreads(1)
-    path, input_root, resolution, fps, known_scenes = args
+    path, input_root, resolution, fps, known_scenes, box = args
     chk = fmt.validate_episode(path, known_scenes=known_scenes, fps=fps, decode=False)
     rel = str(Path(path).relative_to(input_root)) if Path(path).is_relative_to(input_root) else str(path)
     if not chk.ok:
@@ -77,6 +79,8 @@ def _load_episode(args):
             ok, img = cap.read()
             if not ok:
                 break
+            if box is not None:
+                img = crop_view(img, box)
             img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
             frames.append(cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
     finally:
@@ -140,7 +144,10 @@ def _load_episode(args):
 
 
 def ingest(input_dir, out_dir, resolution=(128, 96), fps: float = 25.0, min_good_episodes: int = 1,
-           workers: int = 2, known_scenes=None, progress: bool = True) -> IngestResult:
+           workers: int = 2, known_scenes=None, progress: bool = True, box=None) -> IngestResult:
+    """Validate and decode every episode under ``input_dir`` into ``out_dir`` (see the module's doc).
+    ``box``: a view's crop (x0, y0, x1, y1, fractions of the frame) taken before the resize;
+    None: the whole frame."""
     input_dir, out_dir = Path(input_dir), Path(out_dir)
     if not input_dir.is_dir():
         raise IngestError(f"{input_dir}: input folder does not exist")
@@ -160,7 +167,7 @@ def ingest(input_dir, out_dir, resolution=(128, 96), fps: float = 25.0, min_good
         shutil.rmtree(out_dir)
     try:
         ingested, quarantined, offset = _write_dataset(out_dir, paths, input_dir, resolution, fps, known_scenes,
-                                                       workers, progress)
+                                                       workers, progress, box)
         if final.exists():
             shutil.rmtree(final)
         out_dir.rename(final)
@@ -176,12 +183,13 @@ def ingest(input_dir, out_dir, resolution=(128, 96), fps: float = 25.0, min_good
 
 
 def _write_dataset(out_dir: Path, paths, input_dir: Path, resolution, fps, known_scenes, workers: int,
-                   progress: bool):
+                   progress: bool, box=None):
     """Validate, decode and write every episode into ``out_dir``; returns the ingested records,
     the quarantined ones and the number of frames."""
     out_dir.mkdir(parents=True)
     resolution = tuple(int(v) for v in resolution)
-    jobs = [(p, input_dir, resolution, fps, list(known_scenes)) for p in paths]
+    box = None if box is None else tuple(float(v) for v in box)
+    jobs = [(p, input_dir, resolution, fps, list(known_scenes), box) for p in paths]
     ingested, quarantined, tables = [], [], []
     seen_ids: set[str] = set()
     raw_path = out_dir / "frames.raw"
@@ -224,7 +232,7 @@ def _write_dataset(out_dir: Path, paths, input_dir: Path, resolution, fps, known
     (out_dir / "episodes.json").write_text(json.dumps(ingested, indent=1, default=float) + "\n")
     (out_dir / "quarantine.json").write_text(json.dumps(quarantined, indent=1) + "\n")
     (out_dir / "report.md").write_text(render_report(IngestResult(out_dir, ingested, quarantined, offset), input_dir,
-                                                     resolution))
+                                                     resolution, box))
     return ingested, quarantined, offset
 
 
@@ -237,8 +245,9 @@ def _write_frames(npy_path: Path, raw_path: Path, shape) -> None:
     raw_path.unlink()
 
 
-def render_report(result: IngestResult, input_dir: Path, resolution) -> str:
+def render_report(result: IngestResult, input_dir: Path, resolution, box=None) -> str:
     lines = ["# Ingest report", "", f"- input: `{input_dir}`", f"- resolution: {resolution[0]}x{resolution[1]}",
+             *([f"- view: the box {list(box)} of each frame (x0, y0, x1, y1, fractions)"] if box is not None else []),
              f"- episodes ingested: {len(result.ingested)}", f"- episodes quarantined: {len(result.quarantined)}",
              f"- frames: {result.frames}", ""]
     if result.quarantined:
@@ -252,6 +261,19 @@ def render_report(result: IngestResult, input_dir: Path, resolution) -> str:
         lines.append(f"| {r['episode_id']} | {r['scene']} | {r['source']} | {r['operator']} | {r['n_frames']} | "
                      f"{'yes' if r['annotations'] else 'no'} |")
     return "\n".join(lines) + "\n"
+
+
+def check_aligned(dataset_dir, view_dir) -> None:
+    """A view's dataset holds the same frames, in the same order, as the whole frames' (the labels
+    index both by ``sample``); a view ingested from other episodes fails here, by name."""
+    dataset_dir, view_dir = Path(dataset_dir), Path(view_dir)
+    cols = ["sample", "episode_id", "frame"]
+    a = pd.read_parquet(dataset_dir / "index.parquet", columns=cols)
+    b = pd.read_parquet(view_dir / "index.parquet", columns=cols)
+    if len(a) != len(b) or not a.equals(b):
+        raise ValueError(f"{view_dir / 'index.parquet'}: its frames (episode_id, frame) are not those of "
+                         f"{dataset_dir / 'index.parquet'} ({len(b)} rows against {len(a)}): ingest both from "
+                         f"the same episodes (dvc repro ingest_target_view)")
 
 
 def load_frames(dataset_dir) -> np.ndarray:

@@ -8,6 +8,7 @@
       state.onnx      F2: image batch -> state probabilities, f(.)
       action.onnx     F3: f(.) -> omega in rad/s
       bc.onnx         BC: image batch -> theta in rad
+      state_target.onnx  F2 on the target's view (method ehil_target_view): view batch -> P(s)
 
 The networks are ONNX models (a protobuf of operators and tensors: no code, nothing pickled)
 run by ONNX Runtime; ``ehil.deploy.export`` writes them. Loading (threat model in
@@ -33,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 
-from ehil.policy.methods import METHODS, get_method
+from ehil.policy.methods import METHODS, get_method, networks_of
 
 SCHEMA_VERSION = 2  # 2: ONNX networks (1 held torch.export programs, which torch may unpickle)
 FORMAT = "ehil-deployment-bundle"
@@ -61,11 +62,6 @@ class RobotLimits:
 def model_file(name: str) -> str:
     """The bundle's file of a network (phase, state, action, bc)."""
     return f"{name}.onnx"
-
-
-def networks_of(methods) -> list[str]:
-    """The networks the methods run on, each once, in order (a variant runs on its base method's)."""
-    return list(dict.fromkeys(kind for m in methods for kind in get_method(m).networks))
 
 
 def sha256(path: Path) -> str:
@@ -166,6 +162,26 @@ def check_limits(manifest: dict, robot: RobotLimits, where: Path) -> None:
         raise BundleError(f"{where}: field 'constraints.alpha_max' is {alpha!r}, expected a positive rad/s^2 or null")
 
 
+def check_views(manifest: dict, method, where: Path) -> None:
+    """Each view the method's networks read is described: a box inside the frame and a resolution."""
+    for network, name in method.views.items():
+        field = f"views.{name}"
+        view = (manifest.get("views") or {}).get(name)
+        if not isinstance(view, dict):
+            raise BundleError(f"{where}: field '{field}' is missing (network {network!r} of {method.name!r} reads it)")
+        box, size = view.get("box"), view.get("resize")
+        if not isinstance(box, list) or len(box) != 4:
+            raise BundleError(f"{where}: field '{field}.box' is {box!r}, expected [x0, y0, x1, y1]")
+        x0, y0, x1, y1 = (_number(b, f"{where}: field '{field}.box'") for b in box)
+        if not (0.0 <= x0 < x1 <= 1.0 and 0.0 <= y0 < y1 <= 1.0):
+            raise BundleError(f"{where}: field '{field}.box' is {box!r}, expected fractions of the frame with "
+                              f"0 <= x0 < x1 <= 1 and 0 <= y0 < y1 <= 1")
+        if (not isinstance(size, list) or len(size) != 2
+                or not all(isinstance(v, int) and not isinstance(v, bool) and 8 <= v <= 4096 for v in size)):
+            raise BundleError(f"{where}: field '{field}.resize' is {size!r}, expected [width, height] in pixels "
+                              f"(8 to 4096)")
+
+
 def read_manifest(path, methods=None, robot: RobotLimits | None = None, key: bytes | None = None) -> dict:
     """The manifest of a bundle, checked (see the module's doc) for ``methods`` (default: all it
     holds). ``key``: the signing key (default: the configured one, ``signing_key()``)."""
@@ -209,6 +225,8 @@ def read_manifest(path, methods=None, robot: RobotLimits | None = None, key: byt
         if lacking:
             raise BundleError(f"{path}: the bundle holds {held} (networks {sorted(files)}), not the {lacking} "
                               f"that {meth!r} needs")
+    for meth in wanted:
+        check_views(manifest, get_method(meth), mf)
     for name in map(model_file, networks_of(wanted)):
         f = path / name  # only the files of the methods asked for are read
         if not f.is_file():

@@ -50,7 +50,9 @@ def write_bundle(out_dir, models_dir, limits, lam: float | None, resolution, fps
             info.setdefault(k, v)
     n_states = info["n_states"]
     w, h = (int(v) for v in resolution)
-    examples = {"image": torch.zeros(2, 3, h, w), "features": torch.zeros(2, info.get("n_features", 0))}
+    views = info.get("views", {})  # crops of the frame some networks read, each at its own resolution
+    examples = {"image": torch.zeros(2, 3, h, w), "features": torch.zeros(2, info.get("n_features", 0)),
+                **{name: torch.zeros(2, 3, int(v["resize"][1]), int(v["resize"][0])) for name, v in views.items()}}
     files = {}
     for e in exported:
         path = export_onnx(e.module, examples[e.example], out_dir / model_file(e.name), e.outputs)
@@ -69,6 +71,9 @@ def write_bundle(out_dir, models_dir, limits, lam: float | None, resolution, fps
             "resize": [w, h], "interpolation": "cv2.INTER_AREA", "color_order": "RGB",
             "scale": 1.0 / PIXEL_MAX, "mean": PIXEL_MEAN, "std": PIXEL_STD, "layout": "NCHW float32",
         },
+        "views": {name: {"box": [float(b) for b in v["box"]], "resize": [int(r) for r in v["resize"]],
+                         "box_units": "x0, y0, x1, y1 as fractions of the frame, cropped before the resize"}
+                  for name, v in views.items()},
         "classes": {"phase": list(PHASE_NAMES), "state": state_names(n_states)},
         "methods": list(methods),
         "models": {e.name: {**e.doc, "outputs": list(e.outputs)} for e in exported},

@@ -22,6 +22,7 @@ from ehil.deploy.bundle import Bundle, load_bundle
 from ehil.policy.constraints import SafetyLimits
 from ehil.policy.controller import Decision
 from ehil.policy.methods import METHODS, get_method
+from ehil.vocabulary import crop_view
 
 MIN_SIDE = 8
 
@@ -72,6 +73,10 @@ class Runtime:
         self.limits = SafetyLimits.from_dict(m["constraints"])
         self.prep = m["preprocessing"]
         self.controller = self.method.controller(self.limits, m, lam)
+        # The views its networks read (a crop of the frame each, then the same preprocessing at the
+        # view's resolution); load_bundle checked that the manifest describes them.
+        self.views = {name: {**self.prep, "resize": m["views"][name]["resize"], "box": m["views"][name]["box"]}
+                      for name in dict.fromkeys(self.method.views.values())}
 
     @classmethod
     def load(cls, path, method: str = "ehil", lam: float | None = None, on_bad_frame: str = "raise") -> "Runtime":
@@ -86,7 +91,10 @@ class Runtime:
 
     def infer(self, frame: np.ndarray) -> dict:
         """The networks' raw outputs for one frame (no B(.), no M(.))."""
-        return self.method.infer(self.bundle.models, preprocess(frame[None], self.prep))
+        inputs = {"frame": preprocess(frame[None], self.prep)}
+        for name, view in self.views.items():
+            inputs[name] = preprocess(crop_view(frame, view["box"])[None], view)
+        return self.method.infer(self.bundle.models, inputs)
 
     def step(self, frame) -> Decision:
         try:

@@ -9,6 +9,7 @@ Each rung changes one thing on the same trials (same scenes, same world seeds):
 ``oracle_phase``       EHIL with the true phase and F2's state
 ``ehil``               EHIL as the paper defines it (from ``evaluate_online``)
 ``bc``                 the behaviour-cloning baseline (from ``evaluate_online``)
+(a variant)            each other method ``evaluate_online`` ran, e.g. ``ehil_target_view``
 =====================  ===========================================================
 
 The oracle rungs are diagnostics: they read the world's ground truth while the robot pours,
@@ -33,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from ehil.evaluation import online
+from ehil.policy.methods import get_method
 from ehil.rollout.trial import Trial, run_trial
 from ehil.sim.geometry import ML
 from ehil.sim.record import plan_demonstrations, run_teleop
@@ -152,9 +154,10 @@ def run_operator(trials: list[Trial], seed: int, operators: int, physics: Physic
     return pd.DataFrame(rows)
 
 
-def slowing_delays(records: pd.DataFrame, traces: pd.DataFrame, slow_fill: float) -> pd.DataFrame:
-    """Per trial: when the controller entered 'slowing down' and when the true phase did (s), and
-    the true fill when the controller did."""
+def slowing_delays(records: pd.DataFrame, traces: pd.DataFrame, slow_fill: float, n_states: int) -> pd.DataFrame:
+    """Per trial: when the controller began to slow down and when the true phase did (s), and the
+    true fill when the controller did. The controller slows down in state N (Algorithm 2: F1's
+    'slowing down' sets s = N, and so does F2 reaching s_goal), whichever network saw it first."""
     rows = []
     for r in records.itertuples():
         tr = traces[traces.trial_id == r.trial_id]
@@ -162,9 +165,10 @@ def slowing_delays(records: pd.DataFrame, traces: pd.DataFrame, slow_fill: float
             continue
         truth = true_phases(tr, r.capacity_ml, slow_fill)
         t_true = tr.t.to_numpy()[truth >= 2]
-        t_ctrl = tr.t[tr.phase >= 2].to_numpy()
-        fill = tr.true_target_ml[tr.phase >= 2].to_numpy()
-        rows.append({"trial_id": r.trial_id, "scene": r.scene, "t_true_s": t_true[0] if len(t_true) else np.nan,
+        slowing = (tr.state >= n_states).to_numpy()
+        t_ctrl = tr.t[slowing].to_numpy()
+        fill = tr.true_target_ml[slowing].to_numpy()
+        rows.append({"trial_id": r.trial_id, "method": r.method, "scene": r.scene, "t_true_s": t_true[0] if len(t_true) else np.nan,
                      "t_controller_s": t_ctrl[0] if len(t_ctrl) else np.nan,
                      "fill_at_controller_slow": fill[0] / r.capacity_ml if len(fill) else np.nan})
     d = pd.DataFrame(rows)
@@ -173,10 +177,11 @@ def slowing_delays(records: pd.DataFrame, traces: pd.DataFrame, slow_fill: float
     return d
 
 
-def top_state_accuracy(predictions: pd.DataFrame, n_states: int) -> pd.DataFrame:
-    """F2's accuracy on the test frames labelled N-1 and N, per scene (offline, from evaluate_offline)."""
+def top_state_accuracy(predictions: pd.DataFrame, n_states: int, column: str = "state_pred") -> pd.DataFrame:
+    """F2's accuracy on the test frames labelled N-1 and N, per scene (offline, from evaluate_offline;
+    ``column``: which F2's predictions, state_target_pred for the target view's)."""
     d = predictions[(predictions.split == "test") & predictions.state.isin([n_states - 1, n_states])]
-    return (d.assign(right=d.state_pred == d.state).groupby(["scene", "state"]).right.agg(["mean", "size"])
+    return (d.assign(right=d[column] == d.state).groupby(["scene", "state"]).right.agg(["mean", "size"])
             .reset_index().rename(columns={"mean": "accuracy", "size": "frames"}))
 
 
@@ -184,7 +189,7 @@ def summarise_ladder(records: pd.DataFrame, delays: pd.DataFrame, top: pd.DataFr
     """Each rung's rate with n and a 95 % Wilson interval (seen, unseen, all), its failures, and per
     scene and container shape what explains EHIL's failures."""
     out = {"rungs": {}}
-    for rung in RUNGS:
+    for rung in [*RUNGS, *sorted(set(records.rung) - set(RUNGS))]:
         g = records[records.rung == rung]
         if not len(g):
             continue
@@ -193,10 +198,13 @@ def summarise_ladder(records: pd.DataFrame, delays: pd.DataFrame, top: pd.DataFr
                               "failures": online.failure_counts(g),
                               "per_scene": {str(s): online.rate(h) for s, h in g.groupby("scene")}}
     ehil = records[records.rung == "ehil"]
+    variants = sorted(set(records.rung) - set(RUNGS))
+    delays_of = {m: delays[delays.method == m] if len(delays) else delays for m in ("ehil", *variants)}
     per_scene = {}
     for scene, g in ehil.groupby("scene"):
         fill = 100 * g.fill_fraction
-        dl = delays[delays.scene == scene] if len(delays) else delays
+        dl = delays_of["ehil"]
+        dl = dl[dl.scene == scene] if len(dl) else dl
         tp = top[top.scene == scene] if len(top) else top
         per_scene[str(scene)] = {
             "shape": shapes.get(int(scene)), "ehil": online.rate(g),
@@ -206,12 +214,20 @@ def summarise_ladder(records: pd.DataFrame, delays: pd.DataFrame, top: pd.DataFr
             "fill_at_controller_slow_mean": float(dl.fill_at_controller_slow.mean()) if len(dl) else float("nan"),
             "f2_top_state_accuracy": {str(int(r.state)): float(r.accuracy) for r in tp.itertuples()},
         }
+        for m in variants:  # the same figures for each variant on the same trials
+            v = records[(records.rung == m) & (records.scene == scene)]
+            vd = delays_of[m]
+            vd = vd[vd.scene == scene] if len(vd) else vd
+            per_scene[str(scene)][m] = {"rate": online.rate(v), "final_fill_pct_mean": float(100 * v.fill_fraction.mean()),
+                                        "final_fill_pct_sd": float(100 * v.fill_fraction.std(ddof=0)),
+                                        "slowing_delay_s_mean": float(vd.delay_s.mean()) if len(vd) else float("nan")}
     out["ehil_per_scene"] = per_scene
     by_shape = {}
     for shape in sorted({v["shape"] for v in per_scene.values() if v["shape"]}):
         scenes = [int(s) for s, v in per_scene.items() if v["shape"] == shape]
         g = ehil[ehil.scene.isin(scenes)]
-        dl = delays[delays.scene.isin(scenes)] if len(delays) else delays
+        dl = delays_of["ehil"]
+        dl = dl[dl.scene.isin(scenes)] if len(dl) else dl
         tp = top[top.scene.isin(scenes)] if len(top) else top
         by_shape[shape] = {"scenes": scenes, "ehil": online.rate(g),
                            "final_fill_pct_mean": float(100 * g.fill_fraction.mean()),
@@ -219,6 +235,13 @@ def summarise_ladder(records: pd.DataFrame, delays: pd.DataFrame, top: pd.DataFr
                            "slowing_delay_s_mean": float(dl.delay_s.mean()) if len(dl) else float("nan"),
                            "f2_top_state_accuracy": float((tp.accuracy * tp.frames).sum() / tp.frames.sum())
                            if len(tp) else float("nan")}
+        for m in variants:
+            v = records[(records.rung == m) & records.scene.isin(scenes)]
+            vd = delays_of[m]
+            vd = vd[vd.scene.isin(scenes)] if len(vd) else vd
+            by_shape[shape][m] = {"rate": online.rate(v), "final_fill_pct_mean": float(100 * v.fill_fraction.mean()),
+                                  "final_fill_pct_sd": float(100 * v.fill_fraction.std(ddof=0)),
+                                  "slowing_delay_s_mean": float(vd.delay_s.mean()) if len(vd) else float("nan")}
     out["ehil_per_shape"] = by_shape
     return out
 
@@ -289,12 +312,22 @@ def diagnose(cfg, models_dir, labels_dir, dataset_dir, online_dir, predictions_p
     paper = pd.read_csv(Path(online_dir) / "trials.csv")
     paper = paper[paper.suite == "success"].assign(rung=lambda d: d.method, diagnostic=False)
     paper_traces = pd.read_parquet(Path(online_dir) / "traces.parquet")
-    ehil = paper[paper.rung == "ehil"]
-    delays = slowing_delays(ehil, paper_traces[paper_traces.trial_id.isin(ehil.trial_id)], slow_fill)
+    graphs = paper[paper.method.map(lambda m: get_method(m).uses_lambda)]  # EHIL and its variants: with states
+    delays = slowing_delays(graphs, paper_traces[paper_traces.trial_id.isin(graphs.trial_id)], slow_fill,
+                            int(cfg.data.label.n_states))
     predictions = pd.read_parquet(predictions_path)
     top = top_state_accuracy(predictions, int(cfg.data.label.n_states))
     records = pd.concat([operator, oracle, paper], ignore_index=True)
     shapes = {int(s): get_scene(int(s)).shape for s in records.scene.unique()}
     summary = summarise_ladder(records, delays, top, shapes)
+    if "state_target_pred" in predictions:  # the target view's F2 (ehil_target_view) on the same frames
+        tv = top_state_accuracy(predictions, int(cfg.data.label.n_states), "state_target_pred")
+        for scene, v in summary["ehil_per_scene"].items():
+            t = tv[tv.scene == int(scene)]
+            v["f2_target_view_top_state_accuracy"] = {str(int(r.state)): float(r.accuracy) for r in t.itertuples()}
+        for v in summary["ehil_per_shape"].values():
+            t = tv[tv.scene.isin(v["scenes"])]
+            v["f2_target_view_top_state_accuracy"] = (float((t.accuracy * t.frames).sum() / t.frames.sum())
+                                                      if len(t) else float("nan"))
     summary["slow_fill"] = slow_fill
     return records, oracle_traces, delays, summary

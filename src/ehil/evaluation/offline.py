@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ehil.data.ingest import load_frames
+from ehil.data.ingest import check_aligned, load_frames
 from ehil.plotting import pyplot, save_figure
 from ehil.policy.methods import get_method
 from ehil.vocabulary import on_stride
@@ -40,13 +40,17 @@ def plot_confusion(m: np.ndarray, labels, title: str, out: Path) -> Path:
     return save_figure(fig, out)
 
 
-def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("ehil", "bc"), train_stride: int = 1) -> dict:
+def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("ehil", "bc"), train_stride: int = 1,
+                     views: dict | None = None) -> dict:
     """Table III for the given methods (their networks under ``models_dir``). Test accuracy is
     over every test frame; train accuracy over the frames trained on (every ``train_stride``-th),
-    which also keeps this stage short on a large demonstration set."""
+    which also keeps this stage short on a large demonstration set. ``views``: view name -> the
+    dataset of that view (ingested from the same episodes), for methods whose networks read one."""
     dataset_dir, labels_dir, models_dir, plots_dir = map(Path, (dataset_dir, labels_dir, models_dir, plots_dir))
     methods = [get_method(m) for m in methods]
-    frames = load_frames(dataset_dir)
+    frames = {"frame": load_frames(dataset_dir), **{name: load_frames(d) for name, d in (views or {}).items()}}
+    for d in (views or {}).values():
+        check_aligned(dataset_dir, Path(d))
     labels = pd.read_parquet(labels_dir / "labels.parquet")
     nets = {m.name: m.load_networks(models_dir) for m in methods}
     for m in methods:
@@ -75,13 +79,15 @@ def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("e
     for m in methods:
         for kind in m.ordinal:
             # Errors to a neighbouring class are the paper's explanation for F2's; say how many are.
-            wrong = test[test[f"{kind}_pred"] != test[kind]]
+            label = m.label_columns.get(kind, kind)
+            wrong = test[test[f"{kind}_pred"] != test[label]]
             metrics[f"{kind}_test_errors_adjacent_fraction"] = (
-                float(((wrong[f"{kind}_pred"] - wrong[kind]).abs() == 1).mean()) if len(wrong) else 0.0)
+                float(((wrong[f"{kind}_pred"] - wrong[label]).abs() == 1).mean()) if len(wrong) else 0.0)
         for kind, title in m.classifiers.items():
+            label = m.label_columns.get(kind, kind)
             names = m.class_names(kind, nets[m.name])
-            test[[kind, f"{kind}_pred"]].rename(columns={kind: "actual", f"{kind}_pred": "predicted"}).to_csv(
+            test[[label, f"{kind}_pred"]].rename(columns={label: "actual", f"{kind}_pred": "predicted"}).to_csv(
                 plots_dir / f"confusion_{kind}.csv", index=False)
-            plot_confusion(confusion(test[kind], test[f"{kind}_pred"], len(names)), names, f"{title} (test)",
+            plot_confusion(confusion(test[label], test[f"{kind}_pred"], len(names)), names, f"{title} (test)",
                            plots_dir / f"confusion_{kind}.png")
     return metrics

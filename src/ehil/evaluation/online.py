@@ -55,7 +55,10 @@ SUITES = ("success", "adaptability", "manipulability", "lambda")
 
 
 def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> list[Trial]:
-    """The trials of the configured suites (``ev``: the ``evaluate`` config block), for ``methods``."""
+    """The trials of the configured suites (``ev``: the ``evaluate`` config block) for ``methods``,
+    each method on the same trials (scenes and world seeds): success and manipulability for every
+    method, adaptability for those with a logical graph (B(.), its states), the lambda ablation
+    for the paper's EHIL."""
     base = int(ev.seed)
     seed = lambda scene, i: base + 100 * int(scene) + i  # noqa: E731 - the same trial for every method
     trials: list[Trial] = []
@@ -75,7 +78,7 @@ def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> lis
     for case, scenes in (("seen", s.seen_scenes), ("unseen", s.unseen_scenes)):
         for scene in scenes:
             for i in range(int(s.trials_per_scene)):
-                for method in ("ehil", "bc"):
+                for method in methods:
                     add(Trial("success", case, int(scene), seed(scene, i), method))
     a = ev.adaptability
     for c in a.cases:
@@ -83,17 +86,18 @@ def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> lis
         cap = get_scene(int(c.scene)).container.capacity * 1e6
         k = cap / n_states
         for i in range(int(a.trials_per_case)):
-            if "initial_state" in c:  # Situation A: start in the middle of state k
-                add(Trial("adaptability", str(case), int(c.scene), seed(c.scene, 50 + i), "ehil",
-                          initial_fill_ml=(int(c.initial_state) - 0.5) * k))
-            else:  # Situation B: at state k1 someone adds what lifts the level to state k2
-                at = (int(c.k1) - 1 + 0.5) * k
-                add(Trial("adaptability", str(case), int(c.scene), seed(c.scene, 50 + i), "ehil",
-                          additions=(Addition(0.0, (int(c.k2) - int(c.k1)) * k, str(c.kind), 1.0, at),)))
+            for method in (m for m in methods if get_method(m).uses_lambda):
+                if "initial_state" in c:  # Situation A: start in the middle of state k
+                    add(Trial("adaptability", str(case), int(c.scene), seed(c.scene, 50 + i), method,
+                              initial_fill_ml=(int(c.initial_state) - 0.5) * k))
+                else:  # Situation B: at state k1 someone adds what lifts the level to state k2
+                    at = (int(c.k1) - 1 + 0.5) * k
+                    add(Trial("adaptability", str(case), int(c.scene), seed(c.scene, 50 + i), method,
+                              additions=(Addition(0.0, (int(c.k2) - int(c.k1)) * k, str(c.kind), 1.0, at),)))
     m = ev.manipulability
     for c in m.cases:
         for i in range(int(m.trials_per_case)):
-            for method in ("ehil", "bc"):
+            for method in methods:
                 add(Trial("manipulability", f"{int(c.scene)}@{float(c.goal_ml):g}ml", int(c.scene),
                           seed(c.scene, 70 + i), method, goal_ml=float(c.goal_ml)))
     la = ev.lambda_ablation
@@ -235,8 +239,10 @@ def summarise(records: pd.DataFrame) -> dict:
                           for m, g in s.groupby("method")}
     a = by("adaptability")
     if len(a):
-        out["adaptability"] = {c: {**rate(g), "scene": int(g.scene.iloc[0]), "failures": failure_counts(g),
-                                   "mean_fill": float(g.fill_fraction.mean())} for c, g in a.groupby("case")}
+        out["adaptability"] = {  # per method (EHIL and its variants, on the same trials), per case
+            meth: {c: {**rate(h), "scene": int(h.scene.iloc[0]), "failures": failure_counts(h),
+                       "mean_fill": float(h.fill_fraction.mean())} for c, h in g.groupby("case")}
+            for meth, g in a.groupby("method")}
     m = by("manipulability")
     if len(m):
         out["manipulability"] = {
@@ -269,15 +275,17 @@ def plot_success(records: pd.DataFrame, out: Path) -> Path:
 
     table = summary_table(records)
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6), gridspec_kw={"width_ratios": [1, 2, 1.4]})
-    colors = {"ehil": "#1f77b4", "bc": "#d62728"}
+    colors = {"ehil": "#1f77b4", "bc": "#d62728", "ehil_target_view": "#2ca02c"}
     for ax, suites in zip(axes, (["success"], ["adaptability", "manipulability"], ["lambda"])):
         t = table[table.suite.isin(suites)]
         labels = list(dict.fromkeys(str(c) for c in t.case))
         x = {c: i for i, c in enumerate(labels)}
+        n = max(t.method.nunique(), 1)
+        width = 0.8 / n
         for j, (method, g) in enumerate(t.groupby("method")):
-            xs = np.array([x[c] for c in g.case]) + (j - 0.5) * 0.35 * (t.method.nunique() > 1)
+            xs = np.array([x[str(c)] for c in g.case]) + (j - (n - 1) / 2) * width
             err = np.vstack([g.rate - g.ci95_low, g.ci95_high - g.rate])
-            ax.bar(xs, g.rate, 0.35, yerr=err, capsize=3, color=colors.get(method, "grey"), label=method, alpha=0.85)
+            ax.bar(xs, g.rate, width, yerr=err, capsize=3, color=colors.get(method, "grey"), label=method, alpha=0.85)
             for xi, r in zip(xs, g.itertuples()):
                 ax.text(xi, 0.02, f"{r.successes}/{r.trials}", ha="center", fontsize=6, rotation=90, color="white")
         ax.set_xticks(range(len(labels)), labels, rotation=45, ha="right", fontsize=7)

@@ -7,7 +7,8 @@ the bundle, the evaluations and the sweep ask the method; none of them compares 
     method.training_stages                # ("train_phase", "train_state", "train_action"), in order
     method.export_modules(models_dir)     # the networks wrapped for the bundle (exported to ONNX)
     method.controller(limits, manifest)   # its control law (Algorithm 2 for EHIL)
-    method.infer(models, x)               # the bundle's networks (ONNX Runtime) on a preprocessed frame
+    method.views                          # network -> the view of the frame it reads (none listed: the whole frame)
+    method.infer(models, inputs)          # the bundle's networks (ONNX Runtime) on the preprocessed frame and views
     method.decide(controller, outputs)    # ... and the command they lead to
     method.predict_offline(nets, frames, samples)  # its predictions for Table III
     method.table3(rows)                   # its columns of Table III
@@ -53,7 +54,9 @@ class Method:
     training_stages: tuple[str, ...]
     classifiers: dict = {}  # label column -> title: what it predicts as classes (confusion matrices)
     ordinal: tuple[str, ...] = ()  # classifiers whose classes are ordered (errors to a neighbour counted)
+    label_columns: dict = {}  # classifier -> the label column it predicts, where not named the same
     uses_lambda: bool = False  # whether its control law reads B(.)'s lambda (tuned by stage tune_lambda)
+    views: dict = {}  # network -> the named view (a crop of the frame, the manifest's "views") it reads
 
     def load_networks(self, models_dir) -> dict:
         """kind -> (network in eval mode, its saved document)."""
@@ -67,9 +70,10 @@ class Method:
     def controller(self, limits: SafetyLimits, manifest: dict, lam: float | None = None):
         raise NotImplementedError
 
-    def infer(self, models: dict, x) -> dict:
-        """The raw outputs for one preprocessed frame (x: 1 x 3 x H x W float32) of the bundle's
-        networks (name -> callable returning its outputs as numpy arrays)."""
+    def infer(self, models: dict, inputs: dict) -> dict:
+        """The raw outputs of the bundle's networks (name -> callable returning its outputs as numpy
+        arrays) for one frame: ``inputs["frame"]`` the preprocessed whole frame (1 x 3 x H x W
+        float32) and ``inputs[view]`` each of the method's ``views``, preprocessed the same way."""
         raise NotImplementedError
 
     def decide(self, controller, outputs: dict) -> Decision:
@@ -79,7 +83,9 @@ class Method:
         """Targets that need every frame of a pour, added before the frames are subsampled."""
         return labels
 
-    def predict_offline(self, nets: dict, frames, samples) -> dict:
+    def predict_offline(self, nets: dict, frames: dict, samples) -> dict:
+        """Its predictions on the dataset's ``samples``: ``frames["frame"]`` the whole frames and
+        ``frames[view]`` each of its views (memory-mapped, indexed by sample)."""
         raise NotImplementedError
 
     def table3(self, rows: pd.DataFrame, nets: dict) -> dict:
@@ -114,7 +120,7 @@ class Ehil(Method):
         from ehil.models.heads import Probabilities, Scaled, StateAndFeatures  # torch, as above
 
         nets = self.load_networks(models_dir)
-        (phase_net, _), (state_net, sdoc), (action_net, adoc) = (nets[k] for k in self.networks)
+        (phase_net, _), (state_net, sdoc), (action_net, adoc) = (nets[k] for k in ("phase", "state", "action"))
         n_states, n_features = int(sdoc["n_states"]), state_net.embed_features
         exported = [
             Exported("phase", Probabilities(phase_net), "image", ("p_phase",),
@@ -129,7 +135,8 @@ class Ehil(Method):
     def controller(self, limits, manifest, lam=None):
         return EhilController(limits, float(manifest["lambda"] if lam is None else lam), int(manifest.get("fps", FPS)))
 
-    def infer(self, models, x):
+    def infer(self, models, inputs):
+        x = inputs["frame"]
         (p_phase,) = models["phase"](x)
         p_state, f = models["state"](x)
         (omega,) = models["action"](f)
@@ -143,9 +150,9 @@ class Ehil(Method):
 
         from ehil.models.inference import predict
 
-        (phase_net, _), (state_net, _), (action_net, adoc) = (nets[k] for k in self.networks)
-        phase_pred = predict(phase_net, frames, samples).argmax(1)
-        feats = torch.from_numpy(predict(state_net, frames, samples, fn=state_net.embed))  # f(.) once, for F2 and F3
+        (phase_net, _), (state_net, _), (action_net, adoc) = (nets[k] for k in ("phase", "state", "action"))
+        phase_pred = predict(phase_net, frames["frame"], samples).argmax(1)
+        feats = torch.from_numpy(predict(state_net, frames["frame"], samples, fn=state_net.embed))  # f(.) once, for F2 and F3
         with torch.no_grad():
             state_pred = state_net.classify(feats).argmax(1).numpy()
             omega_pred = action_net(feats).numpy() * float(adoc["output_scale"])
@@ -193,8 +200,8 @@ class Bc(Method):
     def controller(self, limits, manifest, lam=None):
         return BcController(limits, int(manifest.get("fps", FPS)), float(manifest["models"]["bc"].get("horizon_s", 0.0)))
 
-    def infer(self, models, x):
-        (theta,) = models["bc"](x)
+    def infer(self, models, inputs):
+        (theta,) = models["bc"](inputs["frame"])
         return {"theta": float(theta[0])}
 
     def decide(self, controller, outputs):
@@ -211,7 +218,7 @@ class Bc(Method):
         from ehil.models.inference import predict  # torch, as above
 
         bc_net, bdoc = nets["bc"]
-        return {"tilt_pred": predict(bc_net, frames, samples) * float(bdoc["output_scale"])}
+        return {"tilt_pred": predict(bc_net, frames["frame"], samples) * float(bdoc["output_scale"])}
 
     def table3(self, d, nets):
         return {"bc_mse": float(((d.tilt_pred - d.tilt_target) ** 2).mean()),
@@ -219,6 +226,60 @@ class Bc(Method):
 
     def per_scene(self, g, nets):
         return {"bc_mse": ((g.tilt_pred - g.tilt_target) ** 2).mean()}
+
+
+class EhilTargetView(Ehil):
+    """EHIL whose state comes from an F2 that reads the target's view: the target's region of the
+    frame (``data.target_view``: a box from the fixed camera's calibration) at about the camera's
+    own resolution, instead of the whole frame at the networks' 128x96. Issue 12's diagnosis: the
+    last tenth of a bowl's fill is under a pixel at 128x96 and F2 sees "slowing down" late there.
+    Everything else is the paper's EHIL: F1's phase, F3 on the paper's F2's f(.), B(.) with the
+    same lambda, M(.) and Algorithm 2."""
+
+    name = "ehil_target_view"
+    networks = ("phase", "state", "action", "state_target")
+    training_stages = (*Ehil.training_stages, "train_state_target")
+    views = {"state_target": "target"}
+
+    def export_modules(self, models_dir):
+        from ehil.models import io  # torch, as above
+        from ehil.models.heads import Probabilities
+
+        exported, info = super().export_modules(models_dir)
+        net, doc = io.load(model_path(models_dir, "state_target"))
+        view = doc.get("view")
+        if not view:
+            raise ValueError(f"{models_dir}/state_target: the network's document names no view (train it with "
+                             f"stage train_state_target)")
+        exported.append(Exported("state_target", Probabilities(net), view["name"], ("p_state",),
+                                 {"input": f"view {view['name']!r} batch", "output": f"P(s), {info['n_states'] + 2}",
+                                  "view": view["name"]}))
+        return exported, {**info, "views": {view["name"]: {"box": view["box"], "resize": view["resize"]}}}
+
+    def infer(self, models, inputs):
+        out = super().infer(models, inputs)  # F1's phase; F3's omega on the paper's F2's f(.)
+        (p_state,) = models["state_target"](inputs["target"])
+        return {**out, "state_probs": p_state[0]}
+
+    # Offline it adds its own F2's column, state_target_pred, and Table III's row for it; F1 and F3
+    # are the paper's EHIL's (evaluated as "ehil" beside it).
+    def predict_offline(self, nets, frames, samples):
+        from ehil.models.inference import predict  # torch, as above
+
+        return {"state_target_pred": predict(nets["state_target"][0], frames["target"], samples).argmax(1)}
+
+    def table3(self, d, nets):
+        return {"hierarchy2_target_view_accuracy": float((d.state_target_pred == d.state).mean())}
+
+    def per_scene(self, g, nets):
+        return {"state_target_accuracy": (g.state_target_pred == g.state).mean()}
+
+    classifiers = {"state_target": "F2 states from the target's view"}
+    ordinal = ("state_target",)
+    label_columns = {"state_target": "state"}
+
+    def class_names(self, kind, nets):
+        return [str(s) for s in range(int(nets["state_target"][1]["n_states"]) + 2)]
 
 
 METHODS: dict[str, Method] = {}
@@ -234,6 +295,18 @@ def register(method: Method) -> Method:
 
 register(Ehil())
 register(Bc())
+register(EhilTargetView())
+
+
+def networks_of(methods) -> list[str]:
+    """The networks the methods run on, each once, in order (a variant shares its base method's)."""
+    return list(dict.fromkeys(kind for m in methods for kind in get_method(m).networks))
+
+
+def view_datasets(cfg, methods) -> dict:
+    """View name -> the folder of its ingested frames (``data.<view>_view.out_dir``), for the views
+    the methods' networks read."""
+    return {v: str(cfg.data[f"{v}_view"].out_dir) for m in methods for v in get_method(m).views.values()}
 
 
 def get_method(name) -> Method:

@@ -10,7 +10,7 @@ from pathlib import Path
 from ehil.config import load_params
 from ehil.plotting import pyplot, save_figure
 from ehil.tracking import data_hash, stage_run, write_metrics
-from ehil.training.stages import STAGES, is_rank_zero
+from ehil.training.stages import STAGES, is_rank_zero, stage_dataset
 
 
 def plot_curves(run_id: str, out: Path) -> Path | None:
@@ -37,7 +37,7 @@ def run_stage(name: str, argv=None) -> dict:
     import mlflow
 
     cfg = load_params(overrides=list(sys.argv[1:] if argv is None else argv))
-    read = data_hash(cfg)
+    read = data_hash(cfg, stage_dataset(cfg, name))
     if not is_rank_zero():  # DDP's extra processes train, but neither log nor save
         STAGES[name](cfg, read, None)
         return {}

@@ -1,5 +1,7 @@
 """The training stages (Algorithm 1): F1, then F2 initialised from F1, then F3 on
-the features of F2's f(.) computed once; and the BC baseline end to end.
+the features of F2's f(.) computed once; and the BC baseline end to end. ``train_state_target``
+trains a second F2, from F1 as well, on the target's view (``data.target_view``), for the
+method ehil_target_view.
 
 Each stage runs inside an MLflow run (``ehil.tracking.stage_run``); Lightning's
 MLFlowLogger writes the per-epoch metrics into that same run. Checkpoints live
@@ -25,7 +27,7 @@ from torch.utils.data import DataLoader, TensorDataset
 
 from ehil import vocabulary
 from ehil.config import paths, to_dict
-from ehil.data.ingest import load_frames
+from ehil.data.ingest import check_aligned, load_frames
 from ehil.models import io
 from ehil.models.inference import embed_frames
 from ehil.tracking import tracking_uri
@@ -56,6 +58,8 @@ def run_key(cfg, stage: str, data_hash: str) -> str:
     included (the cosine schedule spans the epochs), so a changed config starts a new run and only
     an interrupted identical one resumes."""
     relevant = {k: to_dict(cfg[k]) for k in ("model", "train", "trainer", "data") if k in cfg}
+    if stage != "train_state_target":  # a view only the target-view F2 reads
+        relevant.get("data", {}).pop("target_view", None)
     epochs = relevant["train"].pop("epochs", {}) or {}
     relevant["train"]["epochs"] = epochs.get(stage.removeprefix("train_"))  # not the other hierarchies'
     relevant["seed"] = cfg.seed
@@ -67,10 +71,12 @@ def bc_horizon_frames(cfg) -> int:
     return int(round(float(cfg.train.bc_horizon_s) * int(cfg.data.ingest.fps)))
 
 
-def datamodule(cfg, target: str, phases=None, augment: bool = True) -> PouringDataModule:
+def datamodule(cfg, target: str, phases=None, augment: bool = True, dataset=None) -> PouringDataModule:
+    """The frames of ``dataset`` (default: the ingested whole frames) with the labels' ``target``."""
     p = paths(cfg)
     t = cfg.train
-    return PouringDataModule(p["dataset"], p["labels"], target, t.batch_size, t.num_workers, t.frame_stride,
+    return PouringDataModule(p["dataset"] if dataset is None else dataset, p["labels"], target, t.batch_size,
+                             t.num_workers, t.frame_stride,
                              to_dict(t.augment) if augment else None, phases, int(cfg.seed),
                              horizon_frames=bc_horizon_frames(cfg))
 
@@ -162,16 +168,38 @@ def train_phase(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_ru
     return net, trainer, path
 
 
-@seeded
-def train_state(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+def _train_f2(cfg, kind: str, dataset, data_hash: str, run_id: str | None, fast_dev_run: bool, **extra):
+    """An F2 (saved as ``kind``) on the frames of ``dataset``, initialised from F1."""
     n = int(cfg.data.label.n_states)
     phase, _ = io.load(model_path(cfg, "phase"))
     net = io.build("state", to_dict(cfg.model), n)
     copied = net.init_from_phase(phase)  # F2 starts from F1's feature extractor
     module = ClassifierModule(net, float(cfg.train.lr), float(cfg.train.weight_decay), str(cfg.train.lr_schedule))
-    trainer = fit(cfg, "train_state", module, datamodule(cfg, "state"), cfg.train.epochs.state, data_hash, run_id, fast_dev_run)
-    path = save_model(model_path(cfg, "state"), net, "state", cfg, initialised_from_phase=len(copied))
+    trainer = fit(cfg, f"train_{kind}", module, datamodule(cfg, "state", dataset=dataset), cfg.train.epochs[kind],
+                  data_hash, run_id, fast_dev_run)
+    path = save_model(model_path(cfg, kind), net, "state", cfg, initialised_from_phase=len(copied), **extra)
     return net, trainer, path
+
+
+@seeded
+def train_state(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    return _train_f2(cfg, "state", None, data_hash, run_id, fast_dev_run)
+
+
+@seeded
+def train_state_target(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    """F2 on the target's view: the box of each frame ``data.target_view`` names, at its resolution.
+    The network's document carries the view, so the bundle crops the camera's frame the same way."""
+    v = cfg.data.target_view
+    dataset = stage_dataset(cfg, "train_state_target")
+    check_aligned(paths(cfg)["dataset"], dataset)
+    view = {"name": "target", "box": [float(b) for b in v.box], "resize": [int(r) for r in v.resolution]}
+    return _train_f2(cfg, "state_target", dataset, data_hash, run_id, fast_dev_run, view=view)
+
+
+def stage_dataset(cfg, stage: str) -> Path:
+    """The dataset whose frames a training stage reads (its data hash fingerprints them)."""
+    return Path(cfg.data.target_view.out_dir) if stage == "train_state_target" else paths(cfg)["dataset"]
 
 
 def action_features(cfg, state_net, split: str, stride: int):
@@ -213,4 +241,5 @@ def train_bc(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: 
     return net, trainer, path
 
 
-STAGES = {"train_phase": train_phase, "train_state": train_state, "train_action": train_action, "train_bc": train_bc}
+STAGES = {"train_phase": train_phase, "train_state": train_state, "train_action": train_action, "train_bc": train_bc,
+          "train_state_target": train_state_target}

@@ -30,8 +30,22 @@ FPS = 25  # the control rate of Algorithm 2 and the recordings' frame rate
 PIXEL_MAX = 255.0  # training divides by it; the bundle's manifest states the same as a scale, 1 / 255
 PIXEL_MEAN, PIXEL_STD = 0.5, 0.25
 
-# The trained networks, one folder each under the models directory (train.out_dir).
-NETWORKS = ("phase", "state", "action", "bc")
+# The trained networks, one folder each under the models directory (train.out_dir). state_target is
+# F2 reading the target's view (crop_view) instead of the whole frame (method ehil_target_view).
+NETWORKS = ("phase", "state", "action", "bc", "state_target")
+
+
+def crop_view(image, box):
+    """The part of an image (H x W x ...) a view sees: ``box`` = (x0, y0, x1, y1) as fractions of
+    the width and height (resolution-free, so a recording and the runtime crop the same region).
+    The view's own resolution comes after, by the same resize as the whole frame's."""
+    x0, y0, x1, y1 = (float(v) for v in box)
+    if not (0.0 <= x0 < x1 <= 1.0 and 0.0 <= y0 < y1 <= 1.0):
+        raise ValueError(f"view box {list(box)}: expected 0 <= x0 < x1 <= 1 and 0 <= y0 < y1 <= 1")
+    h, w = image.shape[:2]
+    top, bottom = int(round(y0 * h)), max(int(round(y1 * h)), int(round(y0 * h)) + 1)
+    left, right = int(round(x0 * w)), max(int(round(x1 * w)), int(round(x0 * w)) + 1)
+    return image[top:bottom, left:right]
 
 
 def model_path(models_dir, kind: str) -> Path:
