@@ -1,5 +1,6 @@
 """`dvc repro` of the smoke profile, from a fresh copy of the project, tracked in MLflow."""
 
+import json
 import os
 import shutil
 import subprocess
@@ -224,3 +225,23 @@ def test_compare_notebook_reads_the_sweep_runs(repro, monkeypatch):
     text = "".join(o.get("text", "") for cell in nb.cells for o in cell.get("outputs", []))
     assert "2 experiment runs: " in text and "ehil: 1" in text and "bc: 1" in text
     assert any("image/png" in o.get("data", {}) for cell in nb.cells for o in cell.get("outputs", []))
+
+
+def test_git_versions_the_metrics_so_dvc_compares_revisions(repro):
+    """metrics/*.json are cache: false outputs: git holds them, so `dvc metrics diff HEAD` and
+    `dvc exp show` read every revision's figures, not only the workspace's."""
+    proj, env, run, dvc = repro
+    shutil.copy(ROOT / ".gitignore", proj / ".gitignore")
+    for cmd in (["git", "add", "-A"], ["git", "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "smoke"]):
+        res = run(*cmd)
+        assert res.returncode == 0, res.stderr
+    tracked = run("git", "ls-files").stdout.split()
+    assert "metrics/online.json" in tracked and not [f for f in tracked if f.startswith(("data/", "models/", "bundle/"))]
+    diff = run(*dvc, "metrics", "diff", "HEAD", "--json")
+    assert diff.returncode == 0 and "failed to load" not in diff.stderr, diff.stderr
+    shown = run(*dvc, "exp", "show", "--json")
+    assert shown.returncode == 0, shown.stderr
+    commit = [r for r in json.loads(shown.stdout) if r["rev"] != "workspace"]
+    assert len(commit) == 1, shown.stdout[:2000]
+    online = commit[0]["data"]["metrics"]["metrics/online.json"]["data"]
+    assert online["success"]["ehil"]["overall"]["trials"] == 2  # the committed revision's own figures
