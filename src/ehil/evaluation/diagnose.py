@@ -185,6 +185,15 @@ def top_state_accuracy(predictions: pd.DataFrame, n_states: int, column: str = "
             .reset_index().rename(columns={"mean": "accuracy", "size": "frames"}))
 
 
+def _variant_figures(records: pd.DataFrame, delays: pd.DataFrame, rung: str, scenes) -> dict:
+    """A variant's rate, final fill and slowing-down delay over some scenes of the ladder."""
+    v = records[(records.rung == rung) & records.scene.isin(scenes)]
+    vd = delays[delays.scene.isin(scenes)] if len(delays) else delays
+    return {"rate": online.rate(v), "final_fill_pct_mean": float(100 * v.fill_fraction.mean()),
+            "final_fill_pct_sd": float(100 * v.fill_fraction.std(ddof=0)),
+            "slowing_delay_s_mean": float(vd.delay_s.mean()) if len(vd) else float("nan")}
+
+
 def summarise_ladder(records: pd.DataFrame, delays: pd.DataFrame, top: pd.DataFrame, shapes: dict) -> dict:
     """Each rung's rate with n and a 95 % Wilson interval (seen, unseen, all), its failures, and per
     scene and container shape what explains EHIL's failures."""
@@ -215,12 +224,7 @@ def summarise_ladder(records: pd.DataFrame, delays: pd.DataFrame, top: pd.DataFr
             "f2_top_state_accuracy": {str(int(r.state)): float(r.accuracy) for r in tp.itertuples()},
         }
         for m in variants:  # the same figures for each variant on the same trials
-            v = records[(records.rung == m) & (records.scene == scene)]
-            vd = delays_of[m]
-            vd = vd[vd.scene == scene] if len(vd) else vd
-            per_scene[str(scene)][m] = {"rate": online.rate(v), "final_fill_pct_mean": float(100 * v.fill_fraction.mean()),
-                                        "final_fill_pct_sd": float(100 * v.fill_fraction.std(ddof=0)),
-                                        "slowing_delay_s_mean": float(vd.delay_s.mean()) if len(vd) else float("nan")}
+            per_scene[str(scene)][m] = _variant_figures(records, delays_of[m], m, [scene])
     out["ehil_per_scene"] = per_scene
     by_shape = {}
     for shape in sorted({v["shape"] for v in per_scene.values() if v["shape"]}):
@@ -236,12 +240,7 @@ def summarise_ladder(records: pd.DataFrame, delays: pd.DataFrame, top: pd.DataFr
                            "f2_top_state_accuracy": float((tp.accuracy * tp.frames).sum() / tp.frames.sum())
                            if len(tp) else float("nan")}
         for m in variants:
-            v = records[(records.rung == m) & records.scene.isin(scenes)]
-            vd = delays_of[m]
-            vd = vd[vd.scene.isin(scenes)] if len(vd) else vd
-            by_shape[shape][m] = {"rate": online.rate(v), "final_fill_pct_mean": float(100 * v.fill_fraction.mean()),
-                                  "final_fill_pct_sd": float(100 * v.fill_fraction.std(ddof=0)),
-                                  "slowing_delay_s_mean": float(vd.delay_s.mean()) if len(vd) else float("nan")}
+            by_shape[shape][m] = _variant_figures(records, delays_of[m], m, scenes)
     out["ehil_per_shape"] = by_shape
     return out
 
