@@ -48,8 +48,9 @@ stages:
       - seed
       - world
     outs:
-      - plots/world_failure_modes.png:
+      - breakdowns/world_failure_modes.json:  # the whole document; metrics/world_failure_modes.json holds its headline
           cache: false
+      - plots/world_failure_modes.png
     metrics:
       - metrics/world_failure_modes.json:
           cache: false
@@ -102,27 +103,29 @@ stages:
       - src/ehil/tracking.py
       - src/ehil/vocabulary
       - src/ehil/plotting.py
-      - src/ehil/data
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/inspect.py
+      - src/ehil/data/label.py
       - ${data.ingest.out_dir}
     params:
       - seed
       - data.label
     outs:
-      - ${data.label.out_dir}
-      - plots/label_timelines.png:
+      - breakdowns/label.json:  # the whole document; metrics/label.json holds its headline
           cache: false
+      - ${data.label.out_dir}
+      - plots/label_timelines.png
     metrics:
       - metrics/label.json:
           cache: false
     plots:
       - plots/phase_counts.csv:
-          cache: false
-          template: bar_horizontal
+          template: count_by_split  # .dvc/plots/: a bar per split, side by side
           x: frames
           y: phase
       - plots/state_counts.csv:
-          cache: false
-          template: bar_horizontal
+          template: count_by_split
           x: frames
           y: state
 
@@ -287,36 +290,32 @@ stages:
       - deploy.methods  # the bundle's methods: Table III for each
       - data.target_view.out_dir
     outs:
+      - breakdowns/offline.json:  # the whole document; metrics/offline.json holds its headline
+          cache: false
       - plots/offline_predictions.parquet
-      - plots/confusion_phase.png:
-          cache: false
-      - plots/confusion_state.png:
-          cache: false
-      - plots/confusion_state_target.png:
-          cache: false
+      - plots/confusion_phase.png
+      - plots/confusion_state.png
+      - plots/confusion_state_target.png
     metrics:
       - metrics/offline.json:
           cache: false
     plots:
       - plots/confusion_phase.csv:
-          cache: false
           template: confusion
           x: predicted
           y: actual
       - plots/confusion_state.csv:
-          cache: false
           template: confusion
           x: predicted
           y: actual
       - plots/confusion_state_target.csv:
-          cache: false
           template: confusion
           x: predicted
           y: actual
       - plots/offline_per_scene.csv:
-          cache: false
-          x: scene
-          y: state_accuracy
+          template: bar_horizontal  # a bar per scene (scenes are categories, not a line)
+          x: state_accuracy
+          y: scene
 
   tune_lambda:
     cmd: python pipelines/tune_lambda.py
@@ -342,15 +341,15 @@ stages:
       - deploy.alpha_quantile
       - deploy.tune
     outs:
-      - ${train.out_dir}/lambda.json  # the lambda of B(.) for these networks: evaluate_online, export and sweeps read it
-      - plots/lambda_traces.png:
+      - breakdowns/tune_lambda.json:  # the whole document; metrics/tune_lambda.json holds its headline
           cache: false
+      - ${train.out_dir}/lambda.json  # the lambda of B(.) for these networks: evaluate_online, export and sweeps read it
+      - plots/lambda_traces.png
     metrics:
       - metrics/tune_lambda.json:
           cache: false
     plots:
       - plots/lambda_grid.csv:
-          cache: false
           x: lambda
           y: accuracy
 
@@ -399,16 +398,16 @@ stages:
       - data.ingest.fps
       - data.label.n_states
     outs:
-      - ${evaluate.out_dir}
-      - plots/online_success.png:
+      - breakdowns/online.json:  # the whole document; metrics/online.json holds its headline
           cache: false
+      - ${evaluate.out_dir}
+      - plots/online_success.png
     metrics:
       - metrics/online.json:
           cache: false
     plots:
       - plots/online_success.csv:
-          cache: false
-          template: bar_horizontal
+          template: success_by_method  # .dvc/plots/: a bar per method and case, a row per suite, 95 % intervals
           x: rate
           y: case
 
@@ -436,9 +435,9 @@ stages:
       - ${train.out_dir}/bc
       - ${train.out_dir}/state_target
       - ${train.out_dir}/lambda.json
-      - metrics/tune_lambda.json
-      - metrics/offline.json
-      - metrics/online.json
+      - breakdowns/tune_lambda.json
+      - breakdowns/offline.json
+      - breakdowns/online.json
     params:
       - profile
       - deploy.alpha_quantile
@@ -448,6 +447,8 @@ stages:
       - data.ingest.resolution
       - data.ingest.fps
     outs:
+      - breakdowns/export.json:  # the whole document; metrics/export.json holds its headline
+          cache: false
       - ${deploy.bundle_dir}
     metrics:
       - metrics/export.json:
@@ -490,6 +491,8 @@ stages:
       - data.ingest.resolution
       - data.label.n_states
     outs:
+      - breakdowns/explain.json:  # the whole document; metrics/explain.json holds its headline
+          cache: false
       - ${explain.out_dir}
     metrics:
       - metrics/explain.json:
@@ -543,15 +546,27 @@ stages:
       - data.ingest.fps
       - data.label.n_states
     outs:
-      - ${evaluate.diagnose.out_dir}
-      - plots/diagnose_ladder.png:
+      - breakdowns/diagnose.json:  # the whole document; metrics/diagnose.json holds its headline
           cache: false
+      - ${evaluate.diagnose.out_dir}
+      - plots/diagnose_ladder.png
     metrics:
       - metrics/diagnose.json:
           cache: false
     plots:
       - plots/diagnose_ladder.csv:
-          cache: false
-          template: bar_horizontal
+          template: rate_by_case  # .dvc/plots/: a bar per rung and suite (seen, unseen, overall), 95 % intervals
           x: rate
           y: rung
+
+# The figures that are pictures (PNG outputs of the stages above), so `dvc plots show` puts them
+# on the page beside the data plots (.dvc/plots.html: the page, with Vega inlined, so it draws offline).
+plots:
+  - plots/world_failure_modes.png
+  - plots/label_timelines.png
+  - plots/confusion_phase.png
+  - plots/confusion_state.png
+  - plots/confusion_state_target.png
+  - plots/lambda_traces.png
+  - plots/online_success.png
+  - plots/diagnose_ladder.png

@@ -1,20 +1,67 @@
-# Composed from conf/ by Hydra (python -m ehil.config, or dvc exp run); tests/test_config.py checks they agree.
 seed: 0
-mlflow: {experiment: ehil}
+mlflow:
+  experiment: ehil
 world:
-  resolution: [320, 240]
+  resolution:
+  - 320
+  - 240
   video_codec: mp4v
-  physics: {fps: 25, substeps: 4, discharge_coefficient: 0.6, dribble_flow_ml_s: 2.0,
-    dribble_max_fraction: 0.6, kinematic_viscosity_m2_s: 1.0e-06, slosh_breaking_steepness: 0.218,
-    theta_max_deg: 90.0, trickle_ml_s: 0.5, hold_end_s: 2.0, puddle_depth_mm: 3.0,
-    time_limit_s: 40.0, spill_tolerance_ml: 1.0, success_fill: 0.9, goal_tolerance_fraction: 0.125}
+  physics:
+    fps: 25
+    substeps: 4
+    discharge_coefficient: 0.6
+    dribble_flow_ml_s: 2.0
+    dribble_max_fraction: 0.6
+    kinematic_viscosity_m2_s: 1.0e-06
+    slosh_breaking_steepness: 0.218
+    theta_max_deg: 90.0
+    trickle_ml_s: 0.5
+    hold_end_s: 2.0
+    puddle_depth_mm: 3.0
+    time_limit_s: 40.0
+    spill_tolerance_ml: 1.0
+    success_fill: 0.9
+    goal_tolerance_fraction: 0.125
 data:
   episodes:
     out_dir: data/episodes
-    seen_scenes: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
-      20]
+    seen_scenes:
+    - 1
+    - 2
+    - 3
+    - 4
+    - 5
+    - 6
+    - 7
+    - 8
+    - 9
+    - 10
+    - 11
+    - 12
+    - 13
+    - 14
+    - 15
+    - 16
+    - 17
+    - 18
+    - 19
+    - 20
     trials_per_seen_scene: 16
-    unseen_scenes: [21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34]
+    unseen_scenes:
+    - 21
+    - 22
+    - 23
+    - 24
+    - 25
+    - 26
+    - 27
+    - 28
+    - 29
+    - 30
+    - 31
+    - 32
+    - 33
+    - 34
     trials_per_unseen_scene: 2
     operators: 3
     pour_time_scale: 1.0
@@ -23,18 +70,45 @@ data:
     input_dir: data/episodes
     out_dir: data/dataset
     fps: 25
-    resolution: [128, 96]
+    resolution:
+    - 128
+    - 96
     min_good_episodes: 20
     workers: 2
   target_view:
     out_dir: data/dataset_target_view
-    box: [0.365, 0.513, 0.865, 0.974]
-    resolution: [144, 100]
+    box:
+    - 0.365
+    - 0.513
+    - 0.865
+    - 0.974
+    resolution:
+    - 144
+    - 100
   label:
     out_dir: data/labelled
     n_states: 8
-    train_scenes: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18,
-      19, 20]
+    train_scenes:
+    - 1
+    - 2
+    - 3
+    - 4
+    - 5
+    - 6
+    - 7
+    - 8
+    - 9
+    - 10
+    - 11
+    - 12
+    - 13
+    - 14
+    - 15
+    - 16
+    - 17
+    - 18
+    - 19
+    - 20
     test_fraction: 0.2
     spill_tolerance_ml: 1.0
     success_fill: 0.9
@@ -42,14 +116,27 @@ data:
     bounds_quantile: 0.0
 model:
   trunk:
-    widths: [16, 32, 64, 128]
-    blocks: [1, 1, 1, 1]
+    widths:
+    - 16
+    - 32
+    - 64
+    - 128
+    blocks:
+    - 1
+    - 1
+    - 1
+    - 1
     stem_channels: 16
     stem_kernel: 5
-  phase_head: [128]
-  state_head: [128, 64]
+  phase_head:
+  - 128
+  state_head:
+  - 128
+  - 64
   shared_layers: 1
-  action_head: [64, 32]
+  action_head:
+  - 64
+  - 32
   dropout: 0.0
 train:
   out_dir: models
@@ -60,22 +147,58 @@ train:
   weight_decay: 0.0
   num_workers: 0
   frame_stride: 8
-  augment: {brightness: 0.2, contrast: 0.2, color: 0.1, shift_px: 5}
-  epochs: {phase: 6, state: 24, state_target: 24, action: 30, bc: 6}
+  augment:
+    brightness: 0.2
+    contrast: 0.2
+    color: 0.1
+    shift_px: 5
+  epochs:
+    phase: 6
+    state: 24
+    state_target: 24
+    action: 30
+    bc: 6
   bc_horizon_s: 0.4
-  action_phases: [1, 2]
-trainer: {_target_: lightning.Trainer, accelerator: cpu, devices: 1, num_nodes: 1,
-  strategy: auto, precision: 32-true, deterministic: false, log_every_n_steps: 20,
-  num_sanity_val_steps: 0, enable_progress_bar: true, enable_model_summary: false}
-method: {name: ehil}
+  action_phases:
+  - 1
+  - 2
+trainer:
+  _target_: lightning.Trainer
+  accelerator: cpu
+  devices: 1
+  num_nodes: 1
+  strategy: auto
+  precision: 32-true
+  deterministic: false
+  log_every_n_steps: 20
+  num_sanity_val_steps: 0
+  enable_progress_bar: true
+  enable_model_summary: false
+method:
+  name: ehil
 deploy:
   alpha_quantile: 0.99
   tune:
-    grid: [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45]
-    splits: [test, heldout]
+    grid:
+    - 0.0
+    - 0.05
+    - 0.1
+    - 0.15
+    - 0.2
+    - 0.25
+    - 0.3
+    - 0.35
+    - 0.4
+    - 0.45
+    splits:
+    - test
+    - heldout
     trace_episodes: 2
   bundle_dir: bundle
-  methods: [ehil, bc, ehil_target_view]
+  methods:
+  - ehil
+  - bc
+  - ehil_target_view
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online
@@ -83,57 +206,115 @@ evaluate:
   seed: 50000
   videos_per_suite: 1
   success:
-    seen_scenes: [17, 18, 19, 20]
-    unseen_scenes: [21, 22, 23, 24]
+    seen_scenes:
+    - 17
+    - 18
+    - 19
+    - 20
+    unseen_scenes:
+    - 21
+    - 22
+    - 23
+    - 24
     trials_per_scene: 20
   adaptability:
     trials_per_case: 10
     cases:
-    - {case: C1, scene: 17, initial_state: 5}
-    - {case: C2, scene: 18, initial_state: 2}
-    - {case: C3, scene: 19, initial_state: 3}
-    - {case: C4, scene: 27, initial_state: 2}
-    - {case: C5, scene: 7, k1: 2, k2: 3, kind: drink}
-    - {case: C6, scene: 19, k1: 3, k2: 5, kind: ice}
-    - {case: C7, scene: 31, k1: 2, k2: 3, kind: drink}
-    - {case: C8, scene: 33, k1: 3, k2: 4, kind: ice}
+    - case: C1
+      scene: 17
+      initial_state: 5
+    - case: C2
+      scene: 18
+      initial_state: 2
+    - case: C3
+      scene: 19
+      initial_state: 3
+    - case: C4
+      scene: 27
+      initial_state: 2
+    - case: C5
+      scene: 7
+      k1: 2
+      k2: 3
+      kind: drink
+    - case: C6
+      scene: 19
+      k1: 3
+      k2: 5
+      kind: ice
+    - case: C7
+      scene: 31
+      k1: 2
+      k2: 3
+      kind: drink
+    - case: C8
+      scene: 33
+      k1: 3
+      k2: 4
+      kind: ice
   manipulability:
     trials_per_case: 5
     cases:
-    - {scene: 28, goal_ml: 90}
-    - {scene: 32, goal_ml: 70}
-    - {scene: 32, goal_ml: 110}
-    - {scene: 34, goal_ml: 90}
-    - {scene: 34, goal_ml: 130}
+    - scene: 28
+      goal_ml: 90
+    - scene: 32
+      goal_ml: 70
+    - scene: 32
+      goal_ml: 110
+    - scene: 34
+      goal_ml: 90
+    - scene: 34
+      goal_ml: 130
   lambda_ablation:
-    lambdas: [0.0, 0.1, 0.2, 0.3, 0.4]
-    scenes: [21, 22, 23, 24]
+    lambdas:
+    - 0.0
+    - 0.1
+    - 0.2
+    - 0.3
+    - 0.4
+    scenes:
+    - 21
+    - 22
+    - 23
+    - 24
     trials_per_scene: 2
-  diagnose: {out_dir: data/diagnose}
+  diagnose:
+    out_dir: data/diagnose
 explain:
   out_dir: data/explain
   min_run: 3
   max_jump: 3
-  roi: [0.4, 0.3, 0.92, 1.0]
+  roi:
+  - 0.4
+  - 0.3
+  - 0.92
+  - 1.0
   prediction:
     seed: 70000
     repeats: 1
     tasks:
-    - {scene: 16}
-    - {scene: 17, initial_fill_fraction: 0.3}
-    - {scene: 18}
-    - {scene: 19}
-    - {scene: 20}
-    - {scene: 25}
-    - {scene: 26}
-    - {scene: 27}
-    - {scene: 28}
+    - scene: 16
+    - scene: 17
+      initial_fill_fraction: 0.3
+    - scene: 18
+    - scene: 19
+    - scene: 20
+    - scene: 25
+    - scene: 26
+    - scene: 27
+    - scene: 28
     - scene: 29
-      perturbations: [camera_shift]
+      perturbations:
+      - camera_shift
   perturbations:
     scene: 20
     seed: 71000
-    cases: [stirring_stick_milk, hand, plate, occluder]
+    cases:
+    - stirring_stick_milk
+    - hand
+    - plate
+    - occluder
     frames: 3
-  traces: {graphs: 6}
+  traces:
+    graphs: 6
 profile: default

@@ -1,7 +1,8 @@
-# The pipeline's configuration, in Hydra groups. `dvc exp run` composes it into
-# params.yaml (DVC's Hydra integration); `dvc repro` reads the committed
-# params.yaml, and tests/test_config.py checks that the two agree.
-# Pick a profile with `dvc exp run -S profile=smoke`.
+# The pipeline's configuration, in Hydra groups: the default profile. `dvc exp run` composes
+# params.yaml from the config .dvc/config names (hydra.config_name: this one, or smoke.yaml or
+# paper.yaml beside it); `dvc repro` reads the committed params.yaml, and tests/test_config.py
+# checks that the two agree. Pick a profile with `python -m ehil.config --profile smoke`: it
+# names smoke.yaml in .dvc/config.local, so a later `dvc exp run -S seed=1` stays smoke.
 defaults:
   - _self_
   - world: default

@@ -10,6 +10,9 @@ from ehil.policy.methods import networks_of, view_datasets
 from ehil.tracking import digest_files, publish
 from ehil.vocabulary import model_path
 
+# Table III is what `dvc metrics show` lists; per scene figures are in breakdowns/offline.json.
+HEADLINE = ("table3", "frames")
+
 
 def main() -> None:
     cfg = load_params()
@@ -22,6 +25,7 @@ def main() -> None:
     scalars.update({k: v for k, v in metrics.items() if k.endswith("_test_errors_adjacent_fraction")})
     scalars.update({f"test_scene{s}_{k}": v for s, row in metrics["per_scene_test"].items() for k, v in row.items()})
     publish("evaluate_offline", cfg, metrics, metrics_name="offline", scalars=scalars, metrics_artifact="offline_metrics.json",
+            headline=HEADLINE,
             data_hash=digest_files([p["labels"] / "labels.parquet", *(model_path(p["models"], k) for k in networks_of(methods))]),
             artifacts=[*sorted(plots.glob("confusion_*.png")), plots / "offline_per_scene.csv"])
     print(json.dumps(metrics["table3"], indent=2))

@@ -7,12 +7,28 @@ is shipped."""
 import sys
 from pathlib import Path
 
+import mlflow
+
 from ehil.config import load_params, paths
 from ehil.evaluation.lambda_tuning import read_tuned_lambda
-from ehil.evaluation.online import evaluate_models, plan_trials, plot_success, summarise, summary_table
+from ehil.evaluation.online import evaluate_models, method_figures, plan_trials, plot_success, summarise, summary_table
 from ehil.policy.methods import networks_of
-from ehil.tracking import digest_files, numbers, publish
+from ehil.tracking import child_run, digest_files, numbers, publish
 from ehil.vocabulary import model_path
+
+# What `dvc metrics show` lists; per scene, per case, failures and checksums are in breakdowns/online.json.
+HEADLINE = ("trials", "lambda", "success.*.seen.rate", "success.*.unseen.rate", "success.*.overall.rate",
+            "success.*.overall.trials", "adaptability.*.*.rate", "manipulability.*.*.rate", "lambda_ablation.*.rate")
+
+
+def per_method_runs(summary: dict, methods):
+    """One child run per method under the stage's run, its figures named as a sweep job's
+    (success.seen.rate, ...): the MLflow UI charts EHIL against BC across them."""
+    def inside(run):
+        for method in methods:
+            with child_run(method, tags={"method": method, "ehil.kind": "method"}):
+                mlflow.log_metrics(numbers(method_figures(summary, method)))
+    return inside
 
 
 def main() -> None:
@@ -31,6 +47,7 @@ def main() -> None:
     plot_success(records, plots / "online_success.png")
     videos = [(v, "videos") for v in sorted((out / "videos").glob("*.mp4"))]
     publish("evaluate_online", cfg, summary, metrics_name="online", metrics_artifact="online_metrics.json",
+            headline=HEADLINE, inside=per_method_runs(summary, methods),
             scalars=numbers({k: v for k, v in summary.items() if k != "bundle_files_sha256"}),
             data_hash=digest_files([model_path(p["models"], k) for k in networks_of(methods)]),
             artifacts=[out / "trials.csv", plots / "online_success.png", plots / "online_success.csv", *videos])

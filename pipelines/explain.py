@@ -18,6 +18,9 @@ from ehil.sim.world import PhysicsConfig
 from ehil.tracking import digest_files, publish
 from ehil.vocabulary import model_path
 
+# Failure prediction and tracing are what `dvc metrics show` lists; perturbations are in breakdowns/explain.json.
+HEADLINE = ("prediction", "failure_traces")
+
 
 def main() -> None:
     torch.set_num_threads(1)  # one frame at a time: threads only contend (as in evaluate_online's workers)
@@ -70,6 +73,7 @@ def main() -> None:
                  if f.suffix in (".png", ".csv", ".json") and "dataset" not in f.parts and "episodes" not in f.parts]
     models = [model_path(p["models"], k) for k in ("phase", "state", "action")]
     publish("explain", cfg, metrics, scalars=scalars, artifacts=artifacts, metrics_artifact="explain_metrics.json",
+            headline=HEADLINE,
             data_hash=digest_files([*models, bundle / "manifest.json"]), json_default=float)
     print(f"failure prediction: {prediction['correct']}/{prediction['predictions']} right; "
           f"{len(failed)} failed EHIL trials traced")

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import mlflow
+import mlflow.onnx
 
 from ehil.config import load_params, paths
 from ehil.deploy.bundle import load_bundle
@@ -18,6 +19,30 @@ from ehil.policy.constraints import limits_from_labels
 from ehil.policy.methods import networks_of
 from ehil.tracking import data_hash, digest_files, git_commit, publish
 from ehil.vocabulary import model_path
+
+# What `dvc metrics show` lists; file sizes and the bundle's path are in breakdowns/export.json.
+HEADLINE = ("lambda", "matches_evaluated_bundle", "registered.version")
+
+
+def log_networks(bundle_dir: Path) -> dict:
+    """Every ONNX network of the bundle as a logged model of the run (MLflow's onnx flavour: the
+    .onnx file, no code, nothing pickled), with its signature from one all-zero frame through
+    ONNX Runtime: the run's Models tab lists them, `mlflow.onnx.load_model` and
+    `mlflow.pyfunc.load_model` load each one by its models:/ URI."""
+    import numpy as np
+    import onnx
+    import onnxruntime as ort
+    from mlflow.models import infer_signature
+
+    uris = {}
+    for path in sorted(Path(bundle_dir).glob("*.onnx")):
+        session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        inp = session.get_inputs()[0]
+        x = np.zeros([d if isinstance(d, int) else 1 for d in inp.shape], np.float32)
+        y = dict(zip([o.name for o in session.get_outputs()], session.run(None, {inp.name: x})))
+        info = mlflow.onnx.log_model(onnx.load(str(path)), name=path.stem, signature=infer_signature({inp.name: x}, y))
+        uris[path.stem] = info.model_uri
+    return uris
 
 
 def register(report: dict, bundle, name: str):
@@ -32,6 +57,7 @@ def register(report: dict, bundle, name: str):
         except mlflow.exceptions.MlflowException:
             client.create_registered_model(name, description="EHIL pouring controller: the deployment bundle "
                                                              "(manifest.json + ONNX networks) as a pyfunc model")
+        log_networks(bundle.path)
         info = log_pouring_model(bundle.path, name)
         version = str(info.registered_model_version)
         for k, v in {"lambda": str(bundle.manifest["lambda"]), "git.commit": bundle.manifest["git_commit"],
@@ -44,9 +70,9 @@ def register(report: dict, bundle, name: str):
 def main() -> None:
     cfg = load_params(overrides=sys.argv[1:])
     p, dep = paths(cfg), cfg.deploy
-    tuning = json.loads(Path("metrics/tune_lambda.json").read_text())
-    offline = json.loads(Path("metrics/offline.json").read_text())
-    online = json.loads(Path("metrics/online.json").read_text())
+    tuning = json.loads(Path("breakdowns/tune_lambda.json").read_text())
+    offline = json.loads(Path("breakdowns/offline.json").read_text())
+    online = json.loads(Path("breakdowns/online.json").read_text())
     limits = limits_from_labels(p["labels"], dep.alpha_quantile)
     out = Path(dep.bundle_dir)
     if out.exists():
@@ -63,7 +89,7 @@ def main() -> None:
     same = {f: bundle.manifest["files"][f] == h for f, h in online.get("bundle_files_sha256", {}).items()}
     report = {"bundle": str(out), "files": {f: (out / f).stat().st_size for f in bundle.manifest["files"]},
               "lambda": bundle.manifest["lambda"], "matches_evaluated_bundle": all(same.values()) if same else None}
-    publish("export", cfg, report, scalars={}, metrics_artifact="export.json",
+    publish("export", cfg, report, headline=HEADLINE, scalars={}, metrics_artifact="export.json",
             data_hash=digest_files([model_path(p["models"], k) for k in networks_of(methods)]),
             inside=register(report, bundle, str(dep.registered_model)))
     print(json.dumps(report, indent=2))

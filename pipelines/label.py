@@ -10,6 +10,9 @@ from ehil.data.inspect import plot_label_timelines
 from ehil.data.label import LabelError, label_dataset
 from ehil.tracking import digest_files, publish
 
+# What `dvc metrics show` lists; frame and label counts are in breakdowns/label.json.
+HEADLINE = ("episodes", "episodes_by_split", "rejected_by_reason", "qa_violations", "ingest")
+
 
 def main() -> None:
     cfg = load_params()
@@ -37,7 +40,7 @@ def main() -> None:
             **{f"phase_{k}_frames": v for k, v in metrics["phase_counts"].items()},
             **{f"state_{k}_frames": v for k, v in metrics["state_counts"].items()},
             **{f"ingest_{k}": v for k, v in ingest_metrics.items() if isinstance(v, (int, float))}}
-    publish("label", cfg, metrics, scalars=flat,
+    publish("label", cfg, metrics, headline=HEADLINE, scalars=flat,
             data_hash=digest_files([dataset / "index.parquet", dataset / "episodes.json", dataset / "frames.npy"]),
             artifacts=[out / "episodes.csv", out / "deploy_stats.json", plots / "label_timelines.png",
                        dataset / "report.md", dataset / "quarantine.json"])

@@ -12,6 +12,9 @@ from ehil.evaluation.lambda_tuning import plot_traces, tune_and_write
 from ehil.tracking import digest_files, publish
 from ehil.vocabulary import model_path
 
+# The tuned lambda is what `dvc metrics show` lists; the grid and per-scene choices are in breakdowns/tune_lambda.json.
+HEADLINE = ("lambda", "episodes", "per_scene_accuracy_gain")
+
 
 def main() -> None:
     cfg = load_params(overrides=sys.argv[1:])
@@ -30,7 +33,7 @@ def main() -> None:
             row = result["grid"][f"{lam:g}"]
             mlflow.log_metrics({f"grid_{k}": v for k, v in row.items() if v == v}, step=i)
 
-    publish("tune_lambda", cfg, result, inside=log_grid,
+    publish("tune_lambda", cfg, result, headline=HEADLINE, inside=log_grid,
             scalars={"lambda": result["lambda"], "per_scene_accuracy_gain": result["per_scene_accuracy_gain"]},
             data_hash=digest_files([p["labels"] / "labels.parquet", *(model_path(p["models"], k) for k in ("phase", "state"))]),
             artifacts=[plots / "lambda_traces.png", plots / "lambda_grid.csv"])

@@ -9,6 +9,10 @@ from ehil.sim.failure_modes import failure_mode_sheet
 from ehil.sim.world import PhysicsConfig
 from ehil.tracking import publish
 
+# Whether each failure mode fails is what `dvc metrics show` lists; the spill by cause, the final
+# volume and the contact steps are in breakdowns/world_failure_modes.json.
+HEADLINE = ("*.success",)
+
 
 def main() -> None:
     cfg = load_params()
@@ -19,7 +23,7 @@ def main() -> None:
     scalars = {f"{name}_spilled_{cause}_ml": v for name, b in bookings.items()
                for cause, v in b["spilled_by_cause_ml"].items()}
     scalars.update({f"{name}_contact_steps": b["contact_steps"] for name, b in bookings.items()})
-    publish("world_failure_modes", cfg, bookings, scalars=scalars, artifacts=[out])
+    publish("world_failure_modes", cfg, bookings, headline=HEADLINE, scalars=scalars, artifacts=[out])
     for name, b in bookings.items():
         print(f"{name:9s} scene {b['scene']:2d}: {b['spilled_by_cause_ml']}, contact steps {b['contact_steps']}")
 

@@ -77,3 +77,47 @@ def write_untrained_networks(models_dir, model_cfg: dict, n_states: int, view: d
     for folder, net, kind, extra in nets:
         io.save(Path(models_dir) / folder / "model.pt", net, kind, model_cfg, n_states, **extra)
     return Path(models_dir)
+
+
+CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                  "--autoplay-policy=no-user-gesture-required", "--window-size=1600,1000")
+
+
+@pytest.fixture()
+def render_page(tmp_path):
+    """``render_page(page) -> DOM``: ``page`` (a file, served with its folder on loopback HTTP, or
+    the URL of a page a local server serves),
+    Debian's headless Chromium (the README's test command installs it) loads it, runs its
+    scripts for ``wait_ms`` of virtual time and prints the DOM. No network is reached: the flags
+    switch off Chromium's background connections."""
+    import functools
+    import subprocess
+    import threading
+    from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+
+    exe = shutil.which("chromium")
+    assert exe, "Debian's chromium is not installed: the README's test command installs it (apt-get install chromium)"
+    servers = []
+
+    def render(page, wait_ms: int = 5000) -> str:
+        if isinstance(page, str) and page.startswith("http"):  # a page a server already serves
+            url = page
+        else:
+            page = Path(page)
+            handler = functools.partial(SimpleHTTPRequestHandler, directory=str(page.parent))
+            handler.log_message = lambda *a, **k: None
+            server = ThreadingHTTPServer(("127.0.0.1", 0), handler)
+            servers.append(server)
+            threading.Thread(target=server.serve_forever, daemon=True).start()
+            url = f"http://127.0.0.1:{server.server_address[1]}/{page.name}"
+        profile = tmp_path / f"chromium-profile-{len(list(tmp_path.glob('chromium-profile-*')))}"
+        out = subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--virtual-time-budget={wait_ms}",
+                              "--dump-dom", url], capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr[-2000:]
+        return out.stdout
+
+    yield render
+    for server in servers:
+        server.shutdown()
+        server.server_close()

@@ -21,7 +21,7 @@ STAGES = ("episodes", "world_failure_modes", "ingest", "ingest_target_view", "la
 @pytest.fixture(scope="module")
 def repro(tmp_path_factory):
     proj = tmp_path_factory.mktemp("project")
-    for item in ("dvc.yaml", "pipelines", "conf", "src"):
+    for item in ("dvc.yaml", ".dvcignore", "pipelines", "conf", "src"):
         src = ROOT / item
         (shutil.copytree if src.is_dir() else shutil.copy)(src, proj / item)
     cfg = OmegaConf.to_container(compose(["profile=smoke"], config_dir=ROOT / "conf"), resolve=True)
@@ -30,9 +30,16 @@ def repro(tmp_path_factory):
            "MLFLOW_TRACKING_URI": f"sqlite:///{proj / 'mlflow.db'}", "DVC_NO_ANALYTICS": "1"}
     dvc = [sys.executable, "-m", "dvc"]
     run = lambda *cmd: subprocess.run(cmd, cwd=proj, env=env, capture_output=True, text=True)
-    for cmd in (["git", "init", "-q"], [*dvc, "init", "-q"], [*dvc, "repro"]):
+    for cmd in (["git", "init", "-q"], [*dvc, "init", "-q"]):
         res = run(*cmd)
         assert res.returncode == 0, f"{cmd}: {res.stdout[-3000:]}\n{res.stderr[-3000:]}"
+    # the project's plots page and Vega-Lite templates (.dvc/config's plots section), as a clone has them
+    shutil.copy(ROOT / ".dvc/plots.html", proj / ".dvc/plots.html")
+    shutil.copytree(ROOT / ".dvc/plots", proj / ".dvc/plots")
+    with open(proj / ".dvc/config", "a") as f:
+        f.write("[plots]" + (ROOT / ".dvc/config").read_text().split("[plots]")[1])
+    res = run(*dvc, "repro")
+    assert res.returncode == 0, f"dvc repro: {res.stdout[-3000:]}\n{res.stderr[-3000:]}"
     return proj, env, run, dvc
 
 
@@ -75,11 +82,11 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     from ehil.deploy.bundle import load_bundle
 
     proj, _, _, _ = repro
-    tuning = yaml.safe_load((proj / "metrics/tune_lambda.json").read_text())
+    tuning = yaml.safe_load((proj / "breakdowns/tune_lambda.json").read_text())
     assert tuning["lambda"] in (0.0, 0.2, 0.4) and set(tuning["grid"]) == {"0", "0.2", "0.4"}
     # the choice is a stage output beside the networks, what evaluation and export read
     assert yaml.safe_load((proj / "models/lambda.json").read_text())["lambda"] == tuning["lambda"]
-    online = yaml.safe_load((proj / "metrics/online.json").read_text())
+    online = yaml.safe_load((proj / "breakdowns/online.json").read_text())
     trials = pd.read_csv(proj / "data/online/trials.csv")
     # smoke: 1 trial per scene, seen 18 + unseen 21, every method of the bundle on the same seeds
     assert len(trials[trials.suite == "success"]) == 6
@@ -106,7 +113,7 @@ def test_repro_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro)
     import pandas as pd
 
     proj, _, _, _ = repro
-    ladder = yaml.safe_load((proj / "metrics/diagnose.json").read_text())
+    ladder = yaml.safe_load((proj / "breakdowns/diagnose.json").read_text())
     rungs = ladder["rungs"]
     assert list(rungs) == ["operator", "oracle_both", "oracle_state", "oracle_phase", "ehil", "bc", "ehil_target_view"]
     for name, r in rungs.items():
@@ -127,7 +134,7 @@ def test_repro_explains_predictions_perturbations_and_failures(repro):
     import pandas as pd
 
     proj, _, _, _ = repro
-    explain = yaml.safe_load((proj / "metrics/explain.json").read_text())
+    explain = yaml.safe_load((proj / "breakdowns/explain.json").read_text())
     pred = explain["prediction"]
     assert pred["predictions"] == 2 and 0 <= pred["correct"] <= 2  # smoke: scenes 18 and 21 (camera shifted)
     table = pd.read_csv(proj / "data/explain/prediction.csv")
@@ -168,7 +175,21 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     assert set(runs) == set(STAGES)
     # One `dvc repro`, one parent run holding every stage's run.
     parents = {r.data.tags.get("mlflow.parentRunId") for r in runs.values()}
-    assert len(parents) == 1 and client.get_run(parents.pop()).data.tags["ehil.kind"] == "dvc-repro"
+    assert len(parents) == 1
+    parent = client.get_run(parents.pop())
+    assert parent.data.tags["ehil.kind"] == "dvc-repro" and parent.data.params["profile"] == "smoke"
+    assert parent.data.tags["git.commit"] and parent.info.status == "FINISHED"
+    # The pipeline's run lasts from dvc's start to its last stage's end, and shows the headline figures.
+    assert parent.info.start_time <= min(r.info.start_time for r in runs.values())
+    assert parent.info.end_time >= max(r.info.end_time for r in runs.values())
+    assert {"online.success.ehil.overall.rate", "offline.table3.test.hierarchy2_accuracy", "explain.prediction.correct",
+            "train_state.val_acc", "diagnose.rungs.oracle_both.overall.rate"} <= set(parent.data.metrics)
+    assert not [k for k in parent.data.metrics if ".per_scene." in k]  # breakdowns stay on the stage's run
+    # A stage's run lasts as long as its process: evaluate_online's closed loop is not 0.2 s.
+    online_run = runs["evaluate_online"].info
+    assert online_run.end_time - online_run.start_time > 5000
+    # The experiment opens in the UI's model-training view, not the GenAI one.
+    assert exp.tags["mlflow.experimentKind"] == "custom_model_development"
     train = runs["train_state"]
     assert {"train_loss", "val_loss", "train_acc", "val_acc"} <= set(train.data.metrics)
     assert len(client.get_metric_history(train.info.run_id, "val_loss")) == 1  # one per epoch (smoke: 1 epoch)
@@ -181,12 +202,30 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     assert {"config.yaml", "episodes.csv", "deploy_stats.json", "label_timelines.png", "report.md"} <= artifacts
     online = runs["evaluate_online"]
     assert "success.ehil.overall.rate" in online.data.metrics and "success.bc.unseen.trials" in online.data.metrics
+    # one child run per method, its figures named as a sweep job's: they chart side by side
+    per_method = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{online.info.run_id}'")
+    assert sorted(r.data.tags["method"] for r in per_method) == ["bc", "ehil", "ehil_target_view"]
+    for r in per_method:
+        m = r.data.tags["method"]
+        assert r.data.metrics["success.overall.rate"] == online.data.metrics[f"success.{m}.overall.rate"]
     assert {"trials.csv", "online_success.png", "videos"} <= {a.path for a in client.list_artifacts(online.info.run_id)}
     export = runs["export"]
     assert "manifest.json" in {a.path for a in client.list_artifacts(export.info.run_id, "bundle")} | {
         a.path.split("/")[-1] for a in client.list_artifacts(export.info.run_id, "bundle")}
     versions = client.search_model_versions("name = 'ehil-pouring'")
     assert [v.run_id for v in versions] == [export.info.run_id]
+    # every network a logged model of the export run (the onnx flavour: no pickle), with its signature
+    import mlflow
+
+    mlflow.set_tracking_uri(env["MLFLOW_TRACKING_URI"])
+    logged = {m.name: m for m in mlflow.search_logged_models(experiment_ids=[exp.experiment_id], output_format="list",
+                                                             filter_string=f"source_run_id = '{export.info.run_id}'")}
+    assert {"phase", "state", "action", "bc", "state_target"} <= set(logged)
+    state = mlflow.pyfunc.load_model(logged["state"].model_uri)
+    assert [i.name for i in state.metadata.signature.inputs] == ["x"]
+    import numpy as np
+
+    assert state.predict({"x": np.zeros((2, 3, 48, 64), np.float32)})["p_state"].shape == (2, 10)
     assert runs["episodes"].data.metrics["teleop_success_rate_seen"] >= 0.5
 
 
@@ -204,7 +243,14 @@ def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
     jobs = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{sweeps[0].info.run_id}'")
     assert sorted(r.data.tags["method"] for r in jobs) == ["bc", "ehil"]
     ehil = next(r for r in jobs if r.data.tags["method"] == "ehil")
-    assert "test_hierarchy2_accuracy" in ehil.data.metrics and "online_overall_success_rate" in ehil.data.metrics
+    # named as the pipeline names them, with the pipeline's artefacts, and no per-job paths as params
+    assert "test_hierarchy2_accuracy" in ehil.data.metrics and "success.overall.rate" in ehil.data.metrics
+    bc = next(r for r in jobs if r.data.tags["method"] == "bc")
+    assert "success.seen.rate" in bc.data.metrics and "success.per_scene.18.rate" in bc.data.metrics
+    for job in (ehil, bc):
+        assert {"trials.csv", "metrics.json", "config.yaml"} <= {a.path for a in client.list_artifacts(job.info.run_id)}
+    assert ehil.data.params["train.out_dir"] == bc.data.params["train.out_dir"] == "models"
+    assert ehil.data.tags["ehil.job_dir"].startswith("multirun/") and ehil.data.tags["ehil.job_dir"] != bc.data.tags["ehil.job_dir"]
     assert ehil.data.metrics["lambda"] in (0.0, 0.2, 0.4)  # the job tunes lambda for its networks, as the pipeline does
     hierarchies = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{ehil.info.run_id}'")
     assert sorted(r.info.run_name for r in hierarchies) == ["train_action", "train_phase", "train_state"]
@@ -239,9 +285,221 @@ def test_git_versions_the_metrics_so_dvc_compares_revisions(repro):
     assert "metrics/online.json" in tracked and not [f for f in tracked if f.startswith(("data/", "models/", "bundle/"))]
     diff = run(*dvc, "metrics", "diff", "HEAD", "--json")
     assert diff.returncode == 0 and "failed to load" not in diff.stderr, diff.stderr
+    plots = run(*dvc, "plots", "diff", "HEAD", "--json")  # plots are DVC-cached: HEAD's load from the cache
+    assert plots.returncode == 0 and "failed to load" not in plots.stderr.lower(), plots.stderr
+    assert "plots/online_success.csv" in plots.stdout
     shown = run(*dvc, "exp", "show", "--json")
     assert shown.returncode == 0, shown.stderr
     commit = [r for r in json.loads(shown.stdout) if r["rev"] != "workspace"]
     assert len(commit) == 1, shown.stdout[:2000]
     online = commit[0]["data"]["metrics"]["metrics/online.json"]["data"]
     assert online["success"]["ehil"]["overall"]["trials"] == 2  # the committed revision's own figures
+    assert "breakdowns/online.json" in tracked
+
+
+def test_metrics_hold_the_headline_and_breakdowns_the_rest(repro):
+    """`dvc metrics show` lists the headline figures (Table III, success by suite and method,
+    adaptability, manipulability, prediction), not per-scene breakdowns, sizes or checksums; the
+    whole documents are in breakdowns/, and `dvc exp show --drop/--keep` works on them."""
+    proj, env, run, dvc = repro
+    shown = run(*dvc, "metrics", "show", "--json")
+    assert shown.returncode == 0, shown.stderr
+    flat = {f"{f}:{k}": v for f, d in json.loads(shown.stdout)[""]["data"].items() for k, v in _leaves(d["data"])}
+    assert len(flat) < 150, f"{len(flat)} metrics columns"
+    breakdowns = {"per_scene", "per_scene_test", "per_scene_lambda", "ehil_per_scene", "ehil_per_shape", "grid",
+                  "perturbations", "bundle_files_sha256", "files", "failures", "spilled_by_cause_ml"}
+    assert not [k for k in flat if breakdowns & set(k.replace(":", ".").split("."))]
+    online = json.loads((proj / "metrics/online.json").read_text())
+    assert online["success"]["ehil"]["seen"] == {"rate": json.loads((proj / "breakdowns/online.json").read_text())[
+        "success"]["ehil"]["seen"]["rate"]}
+    assert set(online["adaptability"]["ehil"]["C2"]) == {"rate"}
+    full = json.loads((proj / "breakdowns/online.json").read_text())
+    assert "per_scene" in full["success"]["ehil"] and "bundle_files_sha256" in full
+    keep = run(*dvc, "exp", "show", "--drop", ".*", "--keep", "success.ehil.overall.rate", "--csv")
+    assert keep.returncode == 0, keep.stderr
+    assert "success.ehil.overall.rate" in keep.stdout
+
+
+def _leaves(d, prefix=""):
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from _leaves(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
+def _text(dom: str) -> str:
+    import html
+    import re
+
+    dom = re.sub(r"<script.*?</script>|<style.*?</style>", " ", dom, flags=re.S)
+    return html.unescape(re.sub(r"\s+", " ", re.sub(r"<[^>]+>", " ", dom)))
+
+
+@pytest.mark.slow
+def test_the_mlflow_ui_shows_the_runs_metrics_artefacts_registry_and_a_chart_of_ehil_against_bc(repro, render_page):
+    """The real UI server (`mlflow server` on the smoke pipeline's SQLite store) in headless
+    Chromium: the runs table, one run's metrics and artefacts, the model registry, and a chart
+    comparing EHIL's and BC's closed-loop success (evaluate_online's runs of each method)."""
+    import re
+
+    from mlflow.tracking import MlflowClient
+
+    proj, env, run, _ = repro
+    if not any((proj / "multirun").glob("*")):  # the two-job sweep, as the compare notebook reads it
+        res = run(sys.executable, "pipelines/experiment.py", "-m", "method=ehil,bc", "profile=smoke",
+                  "trainer.enable_progress_bar=false")
+        assert res.returncode == 0, res.stderr[-3000:]
+    server, base = _mlflow_server(proj, env, "--backend-store-uri", env["MLFLOW_TRACKING_URI"])
+    try:
+        client = MlflowClient(tracking_uri=base)
+        exp = client.get_experiment_by_name("ehil").experiment_id
+        online = client.search_runs([exp], "tags.`dvc.stage` = 'evaluate_online'")[0]
+        table = _text(render_page(f"{base}/#/experiments/{exp}/runs", wait_ms=20000))
+        # the table lists the pipeline's run and the sweep's, their stages and jobs nested inside
+        assert "dvc repro" in table and "sweep method=ehil,bc" in table, table[:2000]
+        parent = online.data.tags["mlflow.parentRunId"]
+        stages = _text(render_page(f"{base}/#/experiments/{exp}/runs/{parent}", wait_ms=20000))
+        assert "dvc repro" in stages and "online.success.ehil.overall.rate" in stages, stages[:2000]
+        page = _text(render_page(f"{base}/#/experiments/{exp}/runs/{online.info.run_id}", wait_ms=20000))
+        assert "success.ehil.overall.rate" in page and "Duration" in page, page[:2000]
+        files = _text(render_page(f"{base}/#/experiments/{exp}/runs/{online.info.run_id}/artifacts", wait_ms=20000))
+        assert "trials.csv" in files and "online_success.png" in files and "videos" in files, files[:2000]
+        models = _text(render_page(f"{base}/#/models", wait_ms=20000))
+        assert "ehil-pouring" in models, models[:2000]
+        versions = _text(render_page(f"{base}/#/models/ehil-pouring", wait_ms=20000))
+        assert "Version 1" in versions, versions[:2000]
+        per_method = {r.data.tags["method"]: r for r in
+                      client.search_runs([exp], f"tags.`mlflow.parentRunId` = '{online.info.run_id}'")}
+        ids = [per_method["ehil"].info.run_id, per_method["bc"].info.run_id]
+        url = f"{base}/#/compare-runs?runs=[{','.join(chr(34) + i + chr(34) for i in ids)}]&experiments=[\"{exp}\"]"
+        dom = render_page(url.replace('"', "%22"), wait_ms=20000)
+        chart = _text(dom)
+        assert 'class="main-svg"' in dom, "no chart drawn"  # plotly's parallel coordinates
+        assert "Comparing 2 Runs" in chart and "Run Name: ehil bc" in chart, chart[:2000]
+        # the chart (plotly's parallel coordinates) plots a figure both runs have: a success figure
+        assert re.search(r"Metrics: success\.(seen|unseen|overall)\.", chart), chart[:2000]
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+
+
+def test_dvc_plots_show_draws_every_plot_offline(repro, render_page):
+    """`dvc plots show` writes a page that draws every plot with no network (Vega inlined in the
+    project's page template), the PNG figures included, EHIL and BC told apart by colour; DVC's
+    own page, which loads Vega from a CDN, draws nothing here."""
+    import re
+
+    proj, env, run, dvc = repro
+    res = run(*dvc, "plots", "show", "-o", "page")
+    assert res.returncode == 0, res.stderr
+    dom = render_page(proj / "page/index.html", wait_ms=15000)
+    drawn = dict(re.findall(r'data-([a-z-]+)="(\d+)"', dom[dom.index('id="ehil-plots-drawn"'):].split(">")[0]))
+    stages = yaml.safe_load((proj / "dvc.yaml").read_text())
+    data_plots = [p for st in stages["stages"].values() for p in st.get("plots", [])]
+    images = stages["plots"]
+    assert int(drawn["vega"]) == len(data_plots) and drawn["vega-drawn"] == drawn["vega"], dom[-3000:]
+    assert int(drawn["images"]) == len(images) and drawn["images-loaded"] == drawn["images"], dom[-3000:]
+    page = (proj / "page/index.html").read_text()
+    online = page[page.index('id = "plots_online_success_csv"'):]
+    spec = json.loads(re.search(r"var spec = (\{.*?\});\n", online).group(1))
+    assert spec["spec"]["layer"][0]["encoding"]["color"]["field"] == "method"  # one colour per method
+    assert {r["method"] for r in spec["data"]["values"]} >= {"ehil", "bc"}
+    per_scene = page[page.index('id = "plots_offline_per_scene_csv"'):]
+    assert '"type": "bar"' in per_scene.split("</script>")[0]  # scenes as bars, not a line
+    # DVC's own page: Vega from a CDN, which is not there offline
+    run(*dvc, "config", "--unset", "plots.html_template")
+    try:
+        res = run(*dvc, "plots", "show", "-o", "page_cdn")
+        assert res.returncode == 0, res.stderr
+        assert "cdn.jsdelivr.net" in (proj / "page_cdn/index.html").read_text()
+        assert "<canvas" not in render_page(proj / "page_cdn/index.html", wait_ms=15000), "the test cannot tell"
+    finally:
+        run(*dvc, "config", "plots.html_template", "plots.html")
+
+
+def _commit(proj, run):
+    shutil.copy(ROOT / ".gitignore", proj / ".gitignore")
+    for cmd in (["git", "add", "-A"], ["git", "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "pipeline",
+                                        "--allow-empty"]):
+        res = run(*cmd)
+        assert res.returncode == 0, res.stderr
+
+
+def test_dvc_push_and_pull_share_the_pipeline_through_a_remote(repro, tmp_path):
+    """A team's second machine: `git clone` and `dvc pull` from a remote (a local folder here; S3
+    or SSH in the README) give the data, networks and bundle, and `dvc status` finds nothing to rerun."""
+    proj, env, run, dvc = repro
+    remote = tmp_path / "remote"
+    for cmd in ([*dvc, "remote", "add", "-d", "team", str(remote)], ):
+        assert run(*cmd).returncode == 0
+    _commit(proj, run)
+    pushed = run(*dvc, "push")
+    assert pushed.returncode == 0, pushed.stderr
+    assert any(remote.rglob("*")), "nothing reached the remote"
+    clone = tmp_path / "clone"
+    assert subprocess.run(["git", "clone", "-q", str(proj), str(clone)], capture_output=True).returncode == 0
+    assert not (clone / "models").exists() and not (clone / "bundle").exists()  # git holds neither
+    pulled = subprocess.run([*dvc, "pull"], cwd=clone, env=env, capture_output=True, text=True)
+    assert pulled.returncode == 0, pulled.stderr[-3000:]
+    assert (clone / "bundle/manifest.json").read_bytes() == (proj / "bundle/manifest.json").read_bytes()
+    assert (clone / "models/state/model.pt").read_bytes() == (proj / "models/state/model.pt").read_bytes()
+    status = subprocess.run([*dvc, "status"], cwd=clone, env=env, capture_output=True, text=True)
+    assert "up to date" in status.stdout, status.stdout[-3000:]
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _mlflow_server(proj, env, *args):
+    """`mlflow server` on loopback, started and answering; returns (process, base URL)."""
+    import time
+    import urllib.request
+
+    port = _free_port()
+    server = subprocess.Popen([sys.executable, "-m", "mlflow", "server", "--host", "127.0.0.1", "--port", str(port),
+                               "--workers", "1", *args], cwd=proj, env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    base = f"http://127.0.0.1:{port}"
+    for _ in range(240):
+        try:
+            urllib.request.urlopen(base + "/health", timeout=5)
+            return server, base
+        except OSError:
+            time.sleep(1)
+    server.terminate()
+    pytest.fail("mlflow server did not answer in 4 minutes")
+
+
+@pytest.mark.slow
+def test_a_tracking_server_with_proxied_artefacts_gets_a_stage_run_from_the_uri_alone(repro, tmp_path):
+    """`mlflow server --artifacts-destination` on loopback: a stage run with only
+    MLFLOW_TRACKING_URI set lands on the server, its artefacts uploaded through it
+    (mlflow-artifacts:/), stored where the server keeps them, and downloadable back."""
+    from mlflow.tracking import MlflowClient
+
+    proj, env, run, _ = repro
+    store = tmp_path / "server-artifacts"
+    server, base = _mlflow_server(proj, env, "--backend-store-uri", f"sqlite:///{tmp_path / 'server.db'}",
+                                  "--artifacts-destination", str(store))
+    try:
+        staged = subprocess.run([sys.executable, "pipelines/tune_lambda.py"], cwd=proj, capture_output=True, text=True,
+                                env={**env, "MLFLOW_TRACKING_URI": base})
+        assert staged.returncode == 0, staged.stderr[-3000:]
+        client = MlflowClient(tracking_uri=base)
+        exp = client.get_experiment_by_name("ehil")
+        assert exp.artifact_location.startswith("mlflow-artifacts:")  # proxied, not a path on this machine
+        runs = client.search_runs([exp.experiment_id], "tags.`dvc.stage` = 'tune_lambda'")
+        assert len(runs) == 1 and runs[0].data.metrics["lambda"] in (0.0, 0.2, 0.4)
+        assert {"lambda_traces.png", "config.yaml"} <= {a.path for a in client.list_artifacts(runs[0].info.run_id)}
+        assert list(store.rglob("lambda_traces.png")), "the server did not store the artefact"
+        got = client.download_artifacts(runs[0].info.run_id, "config.yaml", str(tmp_path))
+        assert yaml.safe_load(open(got))["profile"] == "smoke"
+    finally:
+        server.terminate()
+        server.wait(timeout=30)

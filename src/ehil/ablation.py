@@ -21,9 +21,9 @@ from omegaconf import DictConfig, OmegaConf
 from ehil.config import paths
 from ehil.evaluation.lambda_tuning import tune_and_write
 from ehil.evaluation.offline import evaluate_offline
-from ehil.evaluation.online import evaluate_models, plan_trials, summarise
+from ehil.evaluation.online import evaluate_models, method_figures, plan_trials, summarise
 from ehil.policy.methods import get_method, view_datasets
-from ehil.tracking import child_run, data_hash, stage_run
+from ehil.tracking import child_run, data_hash, numbers, stage_run
 from ehil.training.stages import STAGES, stage_dataset
 
 
@@ -36,13 +36,22 @@ def closed_loop(cfg: DictConfig, method, p: dict, out_dir: Path) -> dict:
 
 
 def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
+    """The job's figures are named as the pipeline names them (``test_hierarchy2_accuracy`` as
+    evaluate_offline's, ``lambda``, ``success.seen.rate`` as evaluate_online's run of each
+    method), so a sweep's runs and a `dvc repro`'s compare in one table and one chart. Its params are the composed config; the job's own folders (models, checkpoints,
+    under Hydra's job directory) are the tag ``ehil.job_dir``, not params, so the compare view
+    lists what differs between methods and seeds, not where each job wrote."""
     method = get_method(str(cfg.method.name))
+    logged = cfg
     cfg = OmegaConf.merge(cfg, {"train": {"out_dir": str(out_dir / "models"),
                                           "checkpoints_dir": str(out_dir / "checkpoints")}})
     p = paths(cfg)
     read = data_hash(cfg)
-    with stage_run(f"experiment {method.name} seed={cfg.seed}", cfg, read) as run:
-        mlflow.set_tags({"method": method.name, "seed": str(cfg.seed), "ehil.kind": "experiment"})
+    with stage_run(f"experiment {method.name} seed={cfg.seed}", logged, read) as run:
+        job_dir = out_dir.resolve()
+        job_dir = job_dir.relative_to(Path.cwd().resolve()) if job_dir.is_relative_to(Path.cwd().resolve()) else job_dir
+        mlflow.set_tags({"method": method.name, "seed": str(cfg.seed), "ehil.kind": "experiment",
+                         "ehil.job_dir": str(job_dir)})
         for name in method.training_stages:
             with child_run(name) as child:
                 net, trainer, path = STAGES[name](cfg, data_hash(cfg, stage_dataset(cfg, name)), child.info.run_id)
@@ -57,9 +66,9 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
             metrics["lambda"] = tune_and_write(cfg, p["models"])[0]["lambda"]
             mlflow.log_metric("lambda", metrics["lambda"])
         metrics["online"] = closed_loop(cfg, method, p, out_dir)
-        for group, r in metrics["online"].get("success", {}).get(method.name, {}).items():
-            if group in ("seen", "unseen", "overall"):
-                mlflow.log_metrics({f"online_{group}_success_rate": r["rate"], f"online_{group}_trials": r["trials"]})
+        mlflow.log_metrics(numbers(method_figures(metrics["online"], method.name)))  # as evaluate_online's method runs
+        mlflow.log_artifact(str(out_dir / "trials.csv"))
         (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        mlflow.log_artifact(str(out_dir / "metrics.json"))
         metrics["run_id"] = run.info.run_id
     return metrics

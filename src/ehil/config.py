@@ -3,6 +3,7 @@ groups in ``conf/`` it is composed from."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import yaml
@@ -29,14 +30,16 @@ def load_params(path: str | Path = "params.yaml", overrides: list[str] | None = 
     return cfg
 
 
-def compose(overrides: list[str] | None = None, config_dir: str | Path | None = None) -> DictConfig:
-    """Compose ``conf/`` with Hydra overrides (``profile=smoke``), as ``dvc exp run`` does."""
+def compose(overrides: list[str] | None = None, config_dir: str | Path | None = None,
+            config_name: str = "config") -> DictConfig:
+    """Compose ``conf/<config_name>.yaml`` with Hydra overrides, as ``dvc exp run`` does
+    (``profile=smoke`` or ``config_name="smoke"``: the same config)."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
 
     config_dir = Path(config_dir or repo_root() / "conf").resolve()
     with initialize_config_dir(config_dir=str(config_dir), version_base=None):
-        return hydra_compose(config_name="config", overrides=list(overrides or []))
+        return hydra_compose(config_name=config_name, overrides=list(overrides or []))
 
 
 def paths(cfg) -> dict[str, Path]:
@@ -49,19 +52,44 @@ def to_dict(cfg) -> dict:
     return OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
 
 
+PROFILES = {"default": "config", "smoke": "smoke", "paper": "paper"}  # profile -> the config in conf/
+
+
+def dvc_config_name(root: Path | None = None) -> str:
+    """The config `dvc exp run` composes params.yaml from: ``hydra.config_name`` of .dvc/config
+    (and .dvc/config.local, where ``--profile`` writes it)."""
+    from dvc.config import Config
+
+    return str(Config(dvc_dir=str((root or repo_root()) / ".dvc"))["hydra"].get("config_name", "config"))
+
+
 def main(argv=None) -> int:
-    """Recompose params.yaml from conf/ (what ``dvc exp run`` does before it runs):
-    ``python -m ehil.config [overrides...]``, e.g. ``python -m ehil.config profile=smoke``."""
+    """Recompose params.yaml from conf/ as ``dvc exp run`` does, byte for byte (DVC's own
+    composer and YAML writer, from the config it would compose): ``python -m ehil.config
+    [--profile smoke] [overrides...]``. ``--profile`` names the profile's config in
+    .dvc/config.local, so every later ``dvc exp run -S key=value`` composes it too."""
     import argparse
+    import subprocess
+
+    from dvc.utils.hydra import compose_and_dump
 
     ap = argparse.ArgumentParser(description=main.__doc__.splitlines()[0])
-    ap.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. profile=smoke data.label.n_states=10")
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. data.label.n_states=10")
+    ap.add_argument("--profile", choices=sorted(PROFILES), default=None,
+                    help="the profile dvc exp run composes from now on (default: the one .dvc/config names)")
     ap.add_argument("--out", default="params.yaml")
     args = ap.parse_args(argv)
-    cfg = to_dict(compose(args.overrides))
-    header = "# Composed from conf/ by Hydra (python -m ehil.config, or dvc exp run); tests/test_config.py checks they agree.\n"
-    Path(args.out).write_text(header + yaml.safe_dump(cfg, sort_keys=False, default_flow_style=None))
-    print(f"wrote {args.out}")
+    root = repo_root()
+    if any(o.split("=")[0].lstrip("+~") == "profile" for o in args.overrides):
+        print("error: choose the profile with --profile (profile=... as an override lasts one composition: "
+              "the next `dvc exp run -S key=value` would compose the default profile again)", file=sys.stderr)
+        return 2
+    if args.profile is not None:
+        subprocess.run([sys.executable, "-m", "dvc", "config", "--local", "hydra.config_name", PROFILES[args.profile]],
+                       cwd=root, check=True)
+    name = dvc_config_name(root)
+    compose_and_dump(args.out, str(root / "conf"), None, name, str(root), list(args.overrides))
+    print(f"wrote {args.out} from conf/{name}.yaml{' with ' + ' '.join(args.overrides) if args.overrides else ''}")
     return 0
 
 

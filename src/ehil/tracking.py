@@ -91,11 +91,47 @@ def data_hash(cfg, dataset=None) -> str:
     return digest_files([p["labels"] / "labels.parquet", d / "index.parquet", d / "frames.npy"])
 
 
-def write_metrics(stage: str, metrics: dict, json_default=None) -> Path:
-    """``metrics/<stage>.json``, the stage's DVC metrics file."""
+BREAKDOWNS = Path("breakdowns")
+
+
+def select(doc: dict, patterns) -> dict:
+    """The part of a nested metrics document that the dotted ``patterns`` name, nested as in
+    ``doc``; ``*`` stands for any one key (``success.*.overall.rate``). A pattern may name a
+    leaf or a whole sub-document."""
+    out: dict = {}
+    for pattern in patterns:
+        _select(doc, pattern.split("."), out)
+    return out
+
+
+def _select(doc, parts, out: dict) -> None:
+    if not isinstance(doc, dict):
+        return
+    head, rest = parts[0], parts[1:]
+    for key in (doc if head == "*" else [head] if head in doc else []):
+        value = doc[key]
+        if not rest:
+            out[key] = value
+        elif isinstance(value, dict):
+            sub = out.setdefault(key, {})
+            _select(value, rest, sub)
+            if not sub:
+                del out[key]
+
+
+def write_metrics(stage: str, metrics: dict, json_default=None, headline=None) -> Path:
+    """``metrics/<stage>.json``, the stage's DVC metrics file. With ``headline`` (dotted patterns,
+    see ``select``) it holds only those figures, which is what ``dvc metrics show`` and ``dvc exp
+    show`` list, and the whole document goes to ``breakdowns/<stage>.json`` (per scene, per case,
+    sizes, checksums: a cache: false output that git versions beside it)."""
     path = Path("metrics") / f"{stage}.json"
     path.parent.mkdir(exist_ok=True)
-    path.write_text(json.dumps(metrics, indent=2, default=json_default) + "\n")
+    doc = json.loads(json.dumps(metrics, default=json_default))
+    if headline is not None:
+        BREAKDOWNS.mkdir(exist_ok=True)
+        (BREAKDOWNS / f"{stage}.json").write_text(json.dumps(doc, indent=2) + "\n")
+        doc = select(doc, headline)
+    path.write_text(json.dumps(doc, indent=2) + "\n")
     return path
 
 
@@ -108,43 +144,85 @@ def numbers(metrics: dict) -> dict:
 
 def publish(stage: str, cfg, metrics: dict, *, metrics_name: str | None = None, data_hash: str | None = None,
             scalars: dict | None = None, artifacts=(), metrics_artifact: str | None = None, inside=None,
-            json_default=None) -> str:
+            json_default=None, headline=None) -> str:
     """The end of every stage that is not a training: ``metrics/<metrics_name>.json`` (default:
-    the stage's name) first (it is the
-    stage's result, kept whatever happens to the tracking server), then the stage's MLflow run
-    with the config, ``scalars`` (default: every number of ``metrics``), ``artifacts`` (paths,
-    or (path, folder) pairs) and the metrics as a JSON artefact. ``inside(run)`` does more in the
-    run (it may add to ``metrics``, which is then written again). Returns the run's id."""
+    the stage's name; only the ``headline`` figures where given, the whole document then in
+    ``breakdowns/``) first (it is the stage's result, kept whatever happens to the tracking
+    server), then the stage's MLflow run with the config, ``scalars`` (default: every number of
+    ``metrics``), ``artifacts`` (paths, or (path, folder) pairs) and the whole metrics as a JSON
+    artefact. The headline figures also go to the pipeline's parent run. ``inside(run)`` does
+    more in the run (it may add to ``metrics``, which is then written again). Returns the run's id."""
     import mlflow
 
     name = metrics_name or stage
-    path = write_metrics(name, metrics, json_default)
+    path = write_metrics(name, metrics, json_default, headline)
     try:
         with stage_run(stage, cfg, data_hash) as run:
             if inside is not None:
                 inside(run)
+                path = write_metrics(name, metrics, json_default, headline)
             mlflow.log_metrics(numbers(metrics) if scalars is None else scalars)
             for a in artifacts:
                 file, folder = (a, None) if isinstance(a, (str, Path)) else a
                 mlflow.log_artifact(str(file), folder)
             mlflow.log_dict(json.loads(json.dumps(metrics, default=json_default)), metrics_artifact or f"{name}.json")
+            log_to_parent(name, numbers(json.loads(path.read_text())))
     except Exception as e:  # noqa: BLE001 - the stage's results are kept; say so
         what = str(e) if isinstance(e, TrackingError) else f"stage {stage}: MLflow: {_said(e)}"
         raise TrackingError(f"{what}; the stage's outputs are kept and {path} is written: rerun the stage "
                             f"(dvc repro {stage}) when the store is back") from e
-    if inside is not None:
-        write_metrics(name, metrics, json_default)
     return run.info.run_id
+
+
+def log_to_parent(prefix: str, figures: dict) -> None:
+    """The active stage run's headline figures, on its parent run too (``<prefix>.<name>``): a
+    `dvc repro` run in the MLflow UI then shows the pipeline's results, and runs of two pipelines
+    compare in one table."""
+    import mlflow
+    from mlflow.entities import Metric
+
+    active = mlflow.active_run()
+    parent = active.data.tags.get("mlflow.parentRunId") if active is not None else None
+    if not parent or not figures:
+        return
+    ts = _now_ms()
+    batch = [Metric(f"{prefix}.{k}", v, ts, 0) for k, v in figures.items()]
+    client = mlflow.MlflowClient()
+    for i in range(0, len(batch), 1000):  # MLflow takes at most 1000 metrics a call
+        client.log_batch(parent, metrics=batch[i:i + 1000])
+
+
+def _now_ms() -> int:
+    import time
+
+    return int(time.time() * 1000)
+
+
+def _process_start_ms(proc=None) -> int | None:
+    """When this process (or ``proc``) started: a stage's run lasts from then, not from when it
+    opened its run after the work."""
+    try:
+        import psutil
+
+        return int((proc or psutil.Process()).create_time() * 1000)
+    except Exception:  # noqa: BLE001 - no psutil: the run starts now
+        return None
+
+
+EXPERIMENT_KIND = {"mlflow.experimentKind": "custom_model_development"}  # the UI's model-training view
 
 
 def _experiment_id(mlflow, name: str, root: Path) -> str:
     exp = mlflow.get_experiment_by_name(name)
     if exp is not None:
+        if not any(exp.tags.get(k) for k in EXPERIMENT_KIND):  # a user's own choice stays
+            for k, v in EXPERIMENT_KIND.items():
+                mlflow.MlflowClient().set_experiment_tag(exp.experiment_id, k, v)
         return exp.experiment_id
     location = None
     if mlflow.get_tracking_uri().startswith("sqlite:"):
         location = (root / "mlartifacts").as_uri()  # artefacts beside the local store
-    return mlflow.create_experiment(name, artifact_location=location)
+    return mlflow.create_experiment(name, artifact_location=location, tags=EXPERIMENT_KIND)
 
 
 def _dvc_invocation():
@@ -163,8 +241,10 @@ def _dvc_invocation():
     return None
 
 
-def _dvc_parent_run(mlflow, exp_id: str) -> str | None:
-    """One parent run per `dvc repro`: its stages (separate processes) find it by the dvc process's identity."""
+def _dvc_parent_run(mlflow, exp_id: str, profile: str = "") -> str | None:
+    """One parent run per `dvc repro`: its stages (separate processes) find it by the dvc process's
+    identity. It starts when dvc started, carries the profile and the git commit, is RUNNING
+    while a stage runs and ends when the last stage ended (each stage moves its end on)."""
     found = _dvc_invocation()
     if found is None:
         return None
@@ -173,24 +253,31 @@ def _dvc_parent_run(mlflow, exp_id: str) -> str | None:
     client = mlflow.MlflowClient()
     runs = client.search_runs([exp_id], filter_string=f"tags.`ehil.repro_key` = '{key}'", max_results=1)
     if runs:
-        return runs[0].info.run_id
-    name = "dvc " + " ".join(a for a in cmd.split()[1:] if not a.startswith("/"))[:80]
-    run = client.create_run(exp_id, run_name=name.strip(), tags={"ehil.repro_key": key, "ehil.kind": "dvc-repro",
-                                                                  "git.commit": git_commit()})
-    client.set_terminated(run.info.run_id)  # a container for its stages' runs
+        run_id = runs[0].info.run_id
+        client.update_run(run_id, status="RUNNING")
+        return run_id
+    args = cmd.split()
+    after = args[next((i for i, a in enumerate(args) if a == "dvc" or a.endswith("/dvc")), 0) + 1:]
+    name = "dvc " + " ".join(a for a in after if not a.startswith("/"))[:80]  # `dvc repro`, `dvc exp run -S ...`
+    run = client.create_run(exp_id, start_time=_process_start_ms(proc), run_name=name.strip(),
+                            tags={"ehil.repro_key": key, "ehil.kind": "dvc-repro", "git.commit": git_commit(),
+                                  "profile": profile, "dvc.command": cmd[:250]})
+    client.log_param(run.info.run_id, "profile", profile)
     return run.info.run_id
 
 
 @contextmanager
 def stage_run(stage: str, cfg, data_hash: str | None = None):
-    """One MLflow run for one stage: resolved config as params and artefact, tags naming the
-    git commit, the DVC stage and a hash of the data read. ``EHIL_PARENT_RUN_ID`` nests it."""
+    """One MLflow run for one stage, from the stage process's start: resolved config as params
+    and artefact, tags naming the git commit, the DVC stage and a hash of the data read.
+    ``EHIL_PARENT_RUN_ID`` nests it (a sweep); under `dvc repro` it nests in the pipeline's run."""
     import mlflow
 
     root = repo_root()
     uri = tracking_uri(root)
     for name, value in BOUNDED_HTTP.items():  # a user's own setting wins
         os.environ.setdefault(name, value)
+    repro_parent = None
     try:
         mlflow.set_tracking_uri(uri)
         params = to_dict(cfg)
@@ -199,20 +286,32 @@ def stage_run(stage: str, cfg, data_hash: str | None = None):
                 "profile": str(params.get("profile", ""))}
         if data_hash:
             tags["data.hash"] = data_hash
-        parent = os.environ.get("EHIL_PARENT_RUN_ID") or _dvc_parent_run(mlflow, exp_id)
+        parent = os.environ.get("EHIL_PARENT_RUN_ID")
+        if not parent:
+            parent = repro_parent = _dvc_parent_run(mlflow, exp_id, tags["profile"])
         if parent:
             tags["mlflow.parentRunId"] = parent
-        run = mlflow.start_run(experiment_id=exp_id, run_name=stage, tags=tags)
+        created = mlflow.MlflowClient().create_run(exp_id, start_time=_process_start_ms(), tags=tags, run_name=stage)
+        run = mlflow.start_run(run_id=created.info.run_id)
     except Exception as e:  # noqa: BLE001 - any failure to reach the store, named
         raise TrackingError(f"stage {stage}: the MLflow tracking store at {uri} cannot be used: "
                             f"{_said(e)}") from e
-    with run:
-        flat = {k: (str(v)[:500]) for k, v in flatten(params).items()}
-        items = list(flat.items())
-        for i in range(0, len(items), 100):  # MLflow takes at most 100 params a call
-            mlflow.log_params(dict(items[i:i + 100]))
-        mlflow.log_dict(params, "config.yaml")
-        yield run
+    status = "FAILED"
+    try:
+        with run:
+            flat = {k: (str(v)[:500]) for k, v in flatten(params).items()}
+            items = list(flat.items())
+            for i in range(0, len(items), 100):  # MLflow takes at most 100 params a call
+                mlflow.log_params(dict(items[i:i + 100]))
+            mlflow.log_dict(params, "config.yaml")
+            yield run
+        status = "FINISHED"
+    finally:
+        if repro_parent:  # the pipeline's run lasts until its last stage ends
+            try:
+                mlflow.MlflowClient().set_terminated(repro_parent, status=status, end_time=_now_ms())
+            except Exception:  # noqa: BLE001 - the stage's own run is what matters
+                pass
 
 
 def child_run(name: str, tags: dict | None = None):

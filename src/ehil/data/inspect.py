@@ -18,6 +18,7 @@ import pandas as pd
 from ehil.data.ingest import GT_PREFIX, load_frames
 from ehil.plotting import pyplot, save_figure
 from ehil.vocabulary import PHASE_COLORS, PHASE_NAMES
+from ehil.vocabulary.video import write_video
 
 
 def episode_view(dataset_dir, labels_dir, episode_id: str):
@@ -75,21 +76,11 @@ def contact_sheet(dataset_dir, labels_dir, episode_id: str, out, n: int = 12, co
 
 
 def annotated_video(dataset_dir, labels_dir, episode_id: str, out, scale: int | None = None, fps: int = 25) -> Path:
-    import cv2
-
+    """The episode, frame by frame with its labels, as H.264 (it plays in a browser)."""
     frames, ep = episode_view(dataset_dir, labels_dir, episode_id)
     capacity = _capacity(dataset_dir, episode_id)
     scale = scale or max(1, 240 // frames.shape[1])
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    first = annotate(frames[int(ep.iloc[0]["sample"])], ep.iloc[0], capacity, scale)
-    writer = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*"mp4v"), fps, (first.shape[1], first.shape[0]))
-    try:
-        for _, row in ep.iterrows():
-            writer.write(cv2.cvtColor(annotate(frames[int(row["sample"])], row, capacity, scale), cv2.COLOR_RGB2BGR))
-    finally:
-        writer.release()
-    return out
+    return write_video(out, (annotate(frames[int(row["sample"])], row, capacity, scale) for _, row in ep.iterrows()), fps)
 
 
 def _capacity(dataset_dir, episode_id: str) -> float | None:

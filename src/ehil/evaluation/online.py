@@ -228,6 +228,14 @@ def failure_counts(df: pd.DataFrame) -> dict:
     return {k: causes.count(k) for k in FAILURE_KINDS}
 
 
+def method_figures(summary: dict, method: str) -> dict:
+    """One method's part of a ``summarise`` document, without the method in the names
+    (``success.seen.rate``, ``adaptability.C2.rate``): what a per-method MLflow run carries,
+    evaluate_online's child runs and a sweep's jobs alike, so their runs compare in one chart."""
+    return {k: summary[k][method] for k in ("success", "adaptability", "manipulability")
+            if method in summary.get(k, {})}
+
+
 def summarise(records: pd.DataFrame) -> dict:
     out: dict = {}
     by = lambda suite: records[records.suite == suite]  # noqa: E731

@@ -19,6 +19,7 @@ import pandas as pd
 
 from ehil.sim.world import Perturbations, PouringWorld, ResetOptions
 from ehil.vocabulary import CAMERA_RESOLUTION, FPS, PHASE_COLORS, PHASE_NAMES
+from ehil.vocabulary.video import VideoWriter
 
 
 @dataclass(frozen=True)
@@ -108,26 +109,28 @@ def run_trial(runtime, trial: Trial, physics=None, resolution=CAMERA_RESOLUTION,
 
 def write_trial_video(frames, trace: pd.DataFrame, record: dict, path: Path, scale: int = 2) -> Path:
     """The trial as the camera saw it, with the decision of each step: phase, state, omega,
-    theta, the true fill, and the rule that fired."""
-    h, w = frames[0].shape[:2]
-    size = (w * scale, h * scale + 46)
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), FPS, size)
-    if not writer.isOpened():
-        raise RuntimeError(f"{path}: OpenCV cannot write an mp4v video here")
+    theta, the true fill, and the rule that fired. H.264, so it plays in the MLflow UI and any browser."""
     cap = record["capacity_ml"]
-    for frame, row in zip(frames, trace.itertuples()):
-        img = cv2.resize(frame, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
-        band = np.full((46, w * scale, 3), 255, np.uint8)
-        if row.phase is not None and not (isinstance(row.phase, float) and math.isnan(row.phase)):
-            c = int(row.phase)
-            cv2.rectangle(band, (0, 0), (8, 45), PHASE_COLORS[c][::-1], -1)
-            line1 = f"{record['method']} t={row.t:5.2f}s c={c} {PHASE_NAMES[c]} s={int(row.state)}"
-        else:
-            line1 = f"{record['method']} t={row.t:5.2f}s"
-        line2 = f"w={math.degrees(row.omega):+.1f}deg/s th={math.degrees(row.theta):.1f}deg fill {100 * row.true_target_ml / cap:.0f}%"
-        line3 = (row.rules or "")[: 8 * scale * w // 50]
-        for i, text in enumerate((line1, line2, line3)):
-            cv2.putText(band, text, (12, 13 + 14 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
-        writer.write(np.concatenate([img, band], axis=0))
-    writer.release()
-    return path
+    with VideoWriter(path, FPS) as writer:
+        for frame, row in zip(frames, trace.itertuples()):
+            writer.write(cv2.cvtColor(_decision_frame(frame, row, record, cap, scale), cv2.COLOR_BGR2RGB))
+    return Path(path)
+
+
+def _decision_frame(frame, row, record: dict, cap: float, scale: int) -> np.ndarray:
+    """One frame of the trial video (BGR, as the world renders): the camera's frame, scaled,
+    above a band with the decision."""
+    h, w = frame.shape[:2]
+    img = cv2.resize(frame, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
+    band = np.full((46, w * scale, 3), 255, np.uint8)
+    if row.phase is not None and not (isinstance(row.phase, float) and math.isnan(row.phase)):
+        c = int(row.phase)
+        cv2.rectangle(band, (0, 0), (8, 45), PHASE_COLORS[c][::-1], -1)
+        line1 = f"{record['method']} t={row.t:5.2f}s c={c} {PHASE_NAMES[c]} s={int(row.state)}"
+    else:
+        line1 = f"{record['method']} t={row.t:5.2f}s"
+    line2 = f"w={math.degrees(row.omega):+.1f}deg/s th={math.degrees(row.theta):.1f}deg fill {100 * row.true_target_ml / cap:.0f}%"
+    line3 = (row.rules or "")[: 8 * scale * w // 50]
+    for i, text in enumerate((line1, line2, line3)):
+        cv2.putText(band, text, (12, 13 + 14 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
+    return np.concatenate([img, band], axis=0)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ehil.config import load_params
 from ehil.plotting import pyplot, save_figure
-from ehil.tracking import data_hash, stage_run, write_metrics
+from ehil.tracking import data_hash, log_to_parent, stage_run, write_metrics
 from ehil.training.stages import STAGES, is_rank_zero, stage_dataset
 
 
@@ -52,6 +52,7 @@ def run_stage(name: str, argv=None) -> dict:
         curves = plot_curves(run.info.run_id, model_file.parent / "training_curves.png")
         if curves:
             mlflow.log_artifact(str(curves))
+        log_to_parent(name, metrics)
     write_metrics(name, metrics)
     print(json.dumps(metrics, indent=2))
     return metrics
