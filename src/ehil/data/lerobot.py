@@ -89,7 +89,7 @@ def task_of(meta: dict) -> str:
 
 
 # --- export ------------------------------------------------------------------------------------------
-def _episode_frames(path: Path, meta: dict, n: int):
+def _episode_frames(path: Path, n: int):
     import cv2
 
     cap = cv2.VideoCapture(str(path / fmt.VIDEO))
@@ -209,7 +209,7 @@ def _write_export(root: Path, checks, width: int, height: int, fps: float, robot
         start_frames = writer.frames
         sums, squares = np.zeros(3), np.zeros(3)
         lo, hi = np.ones(3), np.zeros(3)
-        for i, rgb in enumerate(_episode_frames(path, meta, n)):
+        for i, rgb in enumerate(_episode_frames(path, n)):
             writer.write(rgb)
             if i % 10 == 0:  # image statistics from every 10th frame, as LeRobot samples them
                 px = rgb.reshape(-1, 3).astype(np.float64) / 255.0
