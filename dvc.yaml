@@ -214,6 +214,38 @@ stages:
       - metrics/train_state_target.json:
           cache: false
 
+  train_fill:  # the target's fill from its view, for the method ehil_fill_stop
+    cmd: python pipelines/train_fill.py
+    deps:
+      - pipelines/train_fill.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/training
+      - ${data.ingest.out_dir}/index.parquet  # the view's frames must be these, in this order
+      - ${data.target_view.out_dir}
+      - ${data.label.out_dir}
+      - ${train.out_dir}/state_target
+    params:
+      - seed
+      - model
+      - train
+      - trainer
+      - data.ingest.fps
+      - data.label.n_states
+      - data.target_view
+    outs:
+      - ${train.out_dir}/fill
+    metrics:
+      - metrics/train_fill.json:
+          cache: false
+
   train_action:
     cmd: python pipelines/train_action.py
     deps:
@@ -284,6 +316,7 @@ stages:
       - ${train.out_dir}/action
       - ${train.out_dir}/bc
       - ${train.out_dir}/state_target
+      - ${train.out_dir}/fill
       - ${data.target_view.out_dir}
     params:
       - train.frame_stride  # train accuracy is over the frames trained on
@@ -388,6 +421,7 @@ stages:
       - ${train.out_dir}/action
       - ${train.out_dir}/bc
       - ${train.out_dir}/state_target
+      - ${train.out_dir}/fill
       - ${train.out_dir}/lambda.json
     params:
       - world
@@ -434,6 +468,7 @@ stages:
       - ${train.out_dir}/action
       - ${train.out_dir}/bc
       - ${train.out_dir}/state_target
+      - ${train.out_dir}/fill
       - ${train.out_dir}/lambda.json
       - breakdowns/tune_lambda.json
       - breakdowns/offline.json

@@ -158,10 +158,18 @@ train:
     state_target: 24
     action: 30
     bc: 6
+    fill: 6
   bc_horizon_s: 0.4
   action_phases:
   - 1
   - 2
+  fill:
+    init_from: state_target
+    frame_stride: 4
+    lr: 0.0003
+    top_fill: 0.8
+    top_weight: 4.0
+    consecutive_frames: 2
 trainer:
   _target_: lightning.Trainer
   accelerator: cpu
@@ -199,6 +207,7 @@ deploy:
   - ehil
   - bc
   - ehil_target_view
+  - ehil_fill_stop
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online

@@ -1,6 +1,6 @@
 """Benchmark (not a test): latency of one control step (camera frame in, omega/theta out:
 preprocessing, the bundle's ONNX networks in ONNX Runtime on one thread, B(.) and M(.)) for
-EHIL, BC and EHIL with F2 on the target's view (ehil_target_view), per profile, on one CPU core. Networks are untrained (random weights): the cost
+EHIL, BC, EHIL with F2 on the target's view (ehil_target_view) and EHIL with the fill stop (ehil_fill_stop), per profile, on one CPU core. Networks are untrained (random weights): the cost
 does not depend on the weights. The last line is the figures as JSON.
 
     python benchmarks/control_latency.py [--steps 300] [--profiles default,paper]
@@ -26,7 +26,7 @@ from ehil.deploy.runtime import Runtime
 from ehil.models import io
 from ehil.policy.constraints import SafetyLimits
 
-METHODS = ("ehil", "bc", "ehil_target_view")
+METHODS = ("ehil", "bc", "ehil_target_view", "ehil_fill_stop")
 STATS = {"n_states": 8, "omega_bounds_per_state": {str(s): [-1.0, 1.0] for s in range(10)},
          "theta_bounds_per_phase": {str(c): [0.0, 1.5] for c in range(4)}, "omega_approach": 0.5, "omega_leave": -0.6}
 
@@ -41,7 +41,9 @@ def bundle_for(profile: str, out: Path) -> tuple[Path, tuple[int, int], tuple[in
     for kind, net, extra in (("phase", io.build("phase", model_cfg, n), {}), ("state", state, {}),
                              ("action", io.build("action", model_cfg, n, state.embed_features), {"output_scale": 0.1}),
                              ("bc", io.build("bc", model_cfg, n), {"output_scale": 1.0, "horizon_s": 0.4}),
-                             ("state_target", io.build("state", model_cfg, n), {"view": view})):
+                             ("state_target", io.build("state", model_cfg, n), {"view": view}),
+                             ("fill", io.build("fill", model_cfg, n),
+                              {"view": view, "retreat_fill": 0.93, "overshoot": 0.03, "consecutive_frames": 2})):
         io.save(out / "models" / kind / "model.pt", net, "state" if kind == "state_target" else kind, model_cfg, n,
                 **extra)
     write_bundle(out / "bundle", out / "models", SafetyLimits.from_stats(STATS, alpha_max=3.5), 0.2,

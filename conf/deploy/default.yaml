@@ -6,6 +6,7 @@ tune:  # stage tune_lambda: replay demonstrations not trained on through F1/F2 w
   trace_episodes: 2  # Fig. 8: state traces per lambda of this many episodes
 bundle_dir: bundle
 # The methods the bundle ships; evaluate_online runs each of them on the same trials (what is evaluated is
-# what is shipped). ehil and bc are the paper's; ehil_target_view is EHIL with F2 on the target's view.
-methods: [ehil, bc, ehil_target_view]
+# what is shipped). ehil and bc are the paper's; ehil_target_view is EHIL with F2 on the target's view;
+# ehil_fill_stop is EHIL with a stop read from the target's fill.
+methods: [ehil, bc, ehil_target_view, ehil_fill_stop]
 registered_model: ehil-pouring  # MLflow model registry name

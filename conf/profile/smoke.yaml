@@ -32,6 +32,7 @@ train:
     state_target: 1
     action: 2
     bc: 1
+    fill: 1
 deploy:
   tune:
     grid: [0.0, 0.2, 0.4]

@@ -61,6 +61,44 @@ def states_from_phases(phase, target_ml, capacity_ml: float, n_states: int) -> n
     return np.select([phase == 0, phase == 1, phase == 2], [0, pouring, n_states], n_states + 1).astype(np.int64)
 
 
+def fill_fractions(dataset_dir) -> pd.Series:
+    """The target's fill V / V_all of every frame of an ingested dataset, by sample: the recording's
+    target volume (``gt_target_ml``, a scale under the target in a real rig) over the target's
+    capacity (``episodes.json``). What the fill network of method ehil_fill_stop learns."""
+    dataset_dir = Path(dataset_dir)
+    column = GT_PREFIX + "target_ml"
+    index = pd.read_parquet(dataset_dir / "index.parquet")
+    if column not in index:
+        raise LabelError(f"{dataset_dir / 'index.parquet'}: no column {column!r} (the target's volume, from a scale "
+                         f"under it): the fill network has nothing to learn from")
+    episodes = json.loads((dataset_dir / "episodes.json").read_text())
+    capacity = {e["episode_id"]: float(e["capacity_ml"]) for e in episodes}
+    missing = sorted(set(index.episode_id) - set(capacity))
+    if missing:
+        raise LabelError(f"{dataset_dir / 'episodes.json'}: no capacity_ml for episodes {missing[:5]}")
+    fill = index[column].to_numpy(float) / index.episode_id.map(capacity).to_numpy(float)
+    if not np.isfinite(fill).all():
+        bad = index.episode_id[~np.isfinite(fill)].iloc[0]
+        raise LabelError(f"{dataset_dir / 'index.parquet'}: {column} is not a number in episode {bad}")
+    return pd.Series(fill.astype(np.float32), index=index["sample"].to_numpy(), name="fill")
+
+
+def retreat_fill(labels: pd.DataFrame, fill: pd.Series) -> dict:
+    """Where the demonstrators began to slow down: the target's fill at each episode's first frame of
+    phase 2 (median over episodes) and how much more arrived after it (the drink in flight and the
+    stream's tail: the final fill minus that, median)."""
+    at, extra = [], []
+    for _, g in labels.sort_values(["episode_id", "frame"]).groupby("episode_id"):
+        slowing = g[g.phase == 2]
+        if len(slowing):
+            f0 = float(fill[int(slowing["sample"].iloc[0])])
+            at.append(f0)
+            extra.append(float(fill[int(g["sample"].iloc[-1])]) - f0)
+    if not at:
+        raise LabelError("no demonstration has a slowing-down phase: the fill at which operators slow down is unknown")
+    return {"retreat_fill": float(np.median(at)), "overshoot": float(np.median(extra)), "episodes": len(at)}
+
+
 def qa_violations(phase, state, n_states: int) -> list[str]:
     """What is wrong with a label sequence: going backwards, skipping a phase, state and phase disagreeing."""
     phase, state = np.asarray(phase), np.asarray(state)

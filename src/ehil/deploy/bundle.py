@@ -9,6 +9,7 @@
       action.onnx     F3: f(.) -> omega in rad/s
       bc.onnx         BC: image batch -> theta in rad
       state_target.onnx  F2 on the target's view (method ehil_target_view): view batch -> P(s)
+      fill.onnx       the target's fill from its view (method ehil_fill_stop): view batch -> V / V_all
 
 The networks are ONNX models (a protobuf of operators and tensors: no code, nothing pickled)
 run by ONNX Runtime; ``ehil.deploy.export`` writes them. Loading (threat model in
@@ -227,6 +228,9 @@ def read_manifest(path, methods=None, robot: RobotLimits | None = None, key: byt
                               f"that {meth!r} needs")
     for meth in wanted:
         check_views(manifest, get_method(meth), mf)
+        problems = get_method(meth).manifest_problems(manifest)
+        if problems:
+            raise BundleError(f"{mf}: {problems[0]} (method {meth!r})")
     for name in map(model_file, networks_of(wanted)):
         f = path / name  # only the files of the methods asked for are read
         if not f.is_file():

@@ -54,7 +54,7 @@ def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("e
     labels = pd.read_parquet(labels_dir / "labels.parquet")
     nets = {m.name: m.load_networks(models_dir) for m in methods}
     for m in methods:
-        labels = m.prepare_labels(labels, nets[m.name])
+        labels = m.prepare_labels(labels, nets[m.name], dataset_dir)
     trained = (labels.split == "train") & on_stride(labels.frame, train_stride)
     labels = labels[trained | (labels.split == "test")].reset_index(drop=True)
     samples = labels["sample"].to_numpy()

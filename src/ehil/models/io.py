@@ -10,9 +10,9 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from ehil.models.networks import ActionNet, BCNet, FeatureTrunk, PhaseNet, StateNet
+from ehil.models.networks import ActionNet, BCNet, FeatureTrunk, FillNet, PhaseNet, StateNet
 
-KINDS = ("phase", "state", "action", "bc")
+KINDS = ("phase", "state", "action", "bc", "fill")
 
 
 def build(kind: str, model_cfg: dict, n_states: int, in_features: int | None = None) -> nn.Module:
@@ -31,6 +31,8 @@ def build(kind: str, model_cfg: dict, n_states: int, in_features: int | None = N
         return ActionNet(int(in_features), tuple(model_cfg["action_head"]))
     if kind == "bc":
         return BCNet(trunk(), tuple(model_cfg["action_head"]))
+    if kind == "fill":  # F2's fully connected layers, one output
+        return FillNet(trunk(), tuple(model_cfg["state_head"]))
     raise ValueError(f"unknown network kind {kind!r} (expected one of {KINDS})")
 
 

@@ -11,6 +11,8 @@ F2 (StateNet): the same trunk + more fully connected layers -> N + 2 states,
 initialised from F1. f(.) is F2's trunk and its first ``shared`` FC layers.
 F3 (ActionNet): fully connected layers + a linear output on f(.), f frozen.
 BC (BCNet): trunk + F3's fully connected layers, end to end, pixels -> angle.
+FillNet: trunk + F2's fully connected layers -> the target's fill V / V_all (not the paper's: the
+stop of method ehil_fill_stop reads it).
 """
 
 from __future__ import annotations
@@ -152,3 +154,18 @@ class BCNet(nn.Module):
 
     def forward(self, x):
         return self.head(self.trunk(x))
+
+
+class FillNet(nn.Module):
+    """The target's fill fraction V / V_all (what a scale under the target reads, divided by its
+    capacity) from pixels: a trunk and fully connected layers, one linear output. A regression,
+    not F2's classes: a state N-1 frame 88 % full and one 97 % full are different targets here."""
+
+    def __init__(self, trunk: FeatureTrunk, hidden: Sequence[int] = (128, 64)):
+        super().__init__()
+        self.trunk = trunk
+        self.fc, c = mlp(trunk.out_features, hidden)
+        self.out = nn.Linear(c, 1)
+
+    def forward(self, x):
+        return self.out(self.fc(self.trunk(x))).squeeze(-1)

@@ -211,3 +211,47 @@ def _as_list(p):
     if p is None:
         return None
     return [float(x) for x in np.asarray(p, dtype=np.float64).ravel()]
+
+
+class FillStopController(EhilController):
+    """Algorithm 2 with one more way into "slowing down": while pouring, when the fill network reads
+    the target at least ``stop_fill`` full on ``frames`` consecutive frames, the phase becomes
+    slowing down (so s = N and omega = M(F3, N), as Algorithm 2 does when F1 says so). Not the
+    paper's: issue 12's diagnosis found F1 and F2 see "slowing down" 0.7 s late in the closed loop,
+    because the demonstrations' slowing-down frames show the operator already slowing, which the
+    robot only shows after they fire. The fill is what the operator slowed down for.
+
+    ``stop_fill`` for a full pour is ``retreat_fill``, the fill at which the demonstrators began to
+    slow down; for a goal below full (a volume, or s_goal < N) it is the goal's fill less
+    ``overshoot``, what arrived in the demonstrations after they began to slow down."""
+
+    method = "ehil_fill_stop"
+
+    def __init__(self, limits: SafetyLimits, lam: float, fps: int = FPS, s_goal: int | None = None,
+                 retreat_fill: float = 0.93, overshoot: float = 0.03, frames: int = 2):
+        if not 0.0 < retreat_fill <= 1.0 or not 0.0 <= overshoot < retreat_fill:
+            raise ValueError(f"retreat_fill {retreat_fill} must lie in (0, 1] and overshoot {overshoot} in "
+                             f"[0, retreat_fill)")
+        if int(frames) < 1:
+            raise ValueError(f"frames = {frames}: the fill must be read on at least one frame")
+        self.retreat_fill, self.overshoot, self.frames = float(retreat_fill), float(overshoot), int(frames)
+        super().__init__(limits, lam, fps, s_goal)
+
+    def reset(self, theta0: float = 0.0, s_goal: int | None = None, goal_ml: float | None = None,
+              capacity_ml: float | None = None, lam: float | None = None) -> None:
+        super().reset(theta0, s_goal=s_goal, goal_ml=goal_ml, capacity_ml=capacity_ml, lam=lam)
+        goal = goal_ml / capacity_ml if goal_ml is not None else self.s_goal / self.n
+        self.stop_fill = self.retreat_fill if goal >= 1.0 else max(goal - self.overshoot, 0.0)
+        self.fill_run = 0
+
+    def decide(self, phase_probs, state_probs, omega_model: float, fill: float | None = None) -> Decision:
+        fill = float("nan") if fill is None else float(fill)
+        self.fill_run = self.fill_run + 1 if math.isfinite(fill) and fill >= self.stop_fill else 0
+        why = None
+        if self.phase == 1 and self.fill_run >= self.frames:
+            self.phase = 2  # B(.) below starts from slowing down; F1 may still move on to leaving
+            why = (f"fill {fill:.3f} >= {self.stop_fill:.3f} on {self.fill_run} frames: pouring -> slowing down")
+        d = super().decide(phase_probs, state_probs, omega_model)
+        if why:
+            d.rules.insert(0, why)
+        return d

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from ehil.policy.constraints import SafetyLimits
-from ehil.policy.controller import BcController, Decision, EhilController
+from ehil.policy.controller import BcController, Decision, EhilController, FillStopController
 from ehil.vocabulary import FPS, PHASE_NAMES, model_path
 
 if TYPE_CHECKING:
@@ -79,8 +79,9 @@ class Method:
     def decide(self, controller, outputs: dict) -> Decision:
         raise NotImplementedError
 
-    def prepare_labels(self, labels: pd.DataFrame, nets: dict) -> pd.DataFrame:
-        """Targets that need every frame of a pour, added before the frames are subsampled."""
+    def prepare_labels(self, labels: pd.DataFrame, nets: dict, dataset_dir=None) -> pd.DataFrame:
+        """Targets that need every frame of a pour (or the dataset's index: ``dataset_dir``), added
+        before the frames are subsampled."""
         return labels
 
     def predict_offline(self, nets: dict, frames: dict, samples) -> dict:
@@ -103,6 +104,11 @@ class Method:
     def trial_fields(self, controller, trace: pd.DataFrame) -> dict:
         """What a closed-loop trial's record says of the method (lambda, goal state, states visited)."""
         return {"lambda": None, "s_goal": None, "states_visited": ""}
+
+    def manifest_problems(self, manifest: dict) -> list[str]:
+        """What is wrong with the bundle manifest's fields that only this method reads, each naming
+        its field (the bundle's loader refuses the bundle with them)."""
+        return []
 
 
 class Ehil(Method):
@@ -207,7 +213,7 @@ class Bc(Method):
     def decide(self, controller, outputs):
         return controller.decide(outputs["theta"])
 
-    def prepare_labels(self, labels, nets):
+    def prepare_labels(self, labels, nets, dataset_dir=None):
         from ehil.data.label import add_tilt_ahead  # pandas, as above
 
         # BC's target, the tilt some frames ahead, is looked up on every frame, before subsampling.
@@ -282,6 +288,95 @@ class EhilTargetView(Ehil):
         return [str(s) for s in range(int(nets["state_target"][1]["n_states"]) + 2)]
 
 
+class EhilFillStop(Ehil):
+    """The paper's EHIL with a stop read from the fill: a fill network reads the target's fill
+    V / V_all from the target's view (``data.target_view``) and, while pouring, moves the phase to
+    slowing down once the target is as full as the demonstrators' was when they began to slow
+    down (``FillStopController``). Issue 12's diagnosis: F1 and F2 learned "slowing down" from
+    frames of an operator already slowing (the cup tilting back, the stream thinning), which the
+    robot shows only after they fire, so in the closed loop they fire late and bowls overflow.
+    The fill is what the operator slowed down for, and it looks the same whoever pours.
+    F1, F2, F3 on f(.), B(.) with the same lambda, M(.) and the rest of Algorithm 2 are the paper's."""
+
+    name = "ehil_fill_stop"
+    networks = (*Ehil.networks, "fill")
+    training_stages = (*Ehil.training_stages, "train_state_target", "train_fill")  # fill starts from state_target
+    views = {"fill": "target"}
+
+    def export_modules(self, models_dir):
+        from ehil.models import io  # torch, as above
+
+        exported, info = super().export_modules(models_dir)
+        net, doc = io.load(model_path(models_dir, "fill"))
+        view = doc.get("view")
+        if not view:
+            raise ValueError(f"{models_dir}/fill: the network's document names no view (train it with stage train_fill)")
+        exported.append(Exported("fill", net, view["name"], ("fill",), {
+            "input": f"view {view['name']!r} batch", "output": "the target's fill V / V_all", "view": view["name"],
+            "retreat_fill": float(doc["retreat_fill"]), "overshoot": float(doc["overshoot"]),
+            "consecutive_frames": int(doc["consecutive_frames"])}))
+        return exported, {**info, "views": {view["name"]: {"box": view["box"], "resize": view["resize"]}}}
+
+    def manifest_problems(self, manifest):
+        f = (manifest.get("models") or {}).get("fill")
+        if not isinstance(f, dict):
+            return ["field 'models.fill' is missing (the fill network's description)"]
+        problems = []
+        for key, low in (("retreat_fill", "0 < "), ("overshoot", "0 <= ")):
+            v = f.get(key)
+            number = isinstance(v, (int, float)) and not isinstance(v, bool) and v == v
+            if not number or not (0 < v <= 1 if key == "retreat_fill" else 0 <= v <= 1):
+                problems.append(f"field 'models.fill.{key}' is {v!r}, expected a fraction of the capacity, {low}x <= 1")
+        n = f.get("consecutive_frames")
+        if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= 25:
+            problems.append(f"field 'models.fill.consecutive_frames' is {n!r}, expected 1 to 25 frames")
+        if not problems and f["overshoot"] >= f["retreat_fill"]:
+            problems.append(f"field 'models.fill.overshoot' is {f['overshoot']!r}, expected less than retreat_fill "
+                            f"{f['retreat_fill']!r}")
+        return problems
+
+    def controller(self, limits, manifest, lam=None):
+        f = manifest["models"]["fill"]
+        return FillStopController(limits, float(manifest["lambda"] if lam is None else lam), int(manifest.get("fps", FPS)),
+                                  retreat_fill=float(f["retreat_fill"]), overshoot=float(f["overshoot"]),
+                                  frames=int(f["consecutive_frames"]))
+
+    def infer(self, models, inputs):
+        out = super().infer(models, inputs)
+        (fill,) = models["fill"](inputs["target"])
+        return {**out, "fill": float(fill[0])}
+
+    def decide(self, controller, outputs):
+        return controller.decide(outputs["phase_probs"], outputs["state_probs"], outputs["omega"], outputs["fill"])
+
+    # Offline it adds the fill network's column, fill_pred, and its errors in Table III's rows;
+    # F1, F2 and F3 are the paper's EHIL's (evaluated as "ehil" beside it).
+    def prepare_labels(self, labels, nets, dataset_dir=None):
+        from ehil.data.label import fill_fractions  # pandas, as above
+
+        if dataset_dir is None:
+            raise ValueError("ehil_fill_stop: the dataset's folder is needed for the fill of every frame")
+        labels["fill"] = fill_fractions(dataset_dir).reindex(labels["sample"]).to_numpy()
+        return labels
+
+    def predict_offline(self, nets, frames, samples):
+        from ehil.models.inference import predict  # torch, as above
+
+        return {"fill_pred": predict(nets["fill"][0], frames["target"], samples)}
+
+    def table3(self, d, nets):
+        top = d[d.fill >= 0.8]
+        return {"fill_mae": float((d.fill_pred - d.fill).abs().mean()),
+                "fill_mae_above_80pct": float((top.fill_pred - top.fill).abs().mean()) if len(top) else float("nan")}
+
+    def per_scene(self, g, nets):
+        top = g[g.fill >= 0.8]
+        return {"fill_mae_above_80pct": (top.fill_pred - top.fill).abs().mean() if len(top) else float("nan")}
+
+    classifiers = {}  # the paper's F1 and F2, drawn once, as ehil's
+    ordinal = ()
+
+
 METHODS: dict[str, Method] = {}
 
 
@@ -296,6 +391,7 @@ def register(method: Method) -> Method:
 register(Ehil())
 register(Bc())
 register(EhilTargetView())
+register(EhilFillStop())
 
 
 def networks_of(methods) -> list[str]:

@@ -16,11 +16,11 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from ehil.data.ingest import load_frames
-from ehil.data.label import add_tilt_ahead
+from ehil.data.label import add_tilt_ahead, fill_fractions
 from ehil.models.inference import normalise
 from ehil.vocabulary import PIXEL_MAX, on_stride
 
-TARGETS = ("phase", "state", "omega", "tilt", "tilt_ahead")
+TARGETS = ("phase", "state", "omega", "tilt", "tilt_ahead", "fill")
 
 
 class FrameDataset(Dataset):
@@ -74,6 +74,8 @@ class PouringDataModule(L.LightningDataModule):
         labels = pd.read_parquet(self.labels_dir / "labels.parquet")
         if self.target == "tilt_ahead":
             labels = add_tilt_ahead(labels, self.horizon_frames)
+        if self.target == "fill":  # the target's fill V / V_all, from the index of the dataset read
+            labels["fill"] = fill_fractions(self.dataset_dir).reindex(labels["sample"]).to_numpy()
         rows = labels[labels.split == split]
         if self.phases is not None:
             rows = rows[rows.phase.isin(self.phases)]

@@ -1,4 +1,5 @@
-"""LightningModules: cross-entropy for F1 and F2, mean squared error for F3 and BC (paper Eqs. 1-2), Adam."""
+"""LightningModules: cross-entropy for F1 and F2, mean squared error for F3 and BC (paper Eqs. 1-2), Adam;
+weighted mean squared error for the fill network (method ehil_fill_stop, not the paper's)."""
 
 from __future__ import annotations
 
@@ -70,4 +71,29 @@ class RegressionModule(_SupervisedModule):
         loss = F.mse_loss(pred, y / self.scale)
         self._log(f"{split}_loss", loss, len(y))
         self._log(f"{split}_mse", F.mse_loss(pred * self.scale, y), len(y), prog_bar=False)
+        return loss
+
+
+class FillModule(_SupervisedModule):
+    """The fill network: MSE on V / V_all, the frames at least ``top_fill`` full weighted ``top_weight``
+    times (the stop is decided up there, where a bowl's last tenth is a pixel or two)."""
+
+    def __init__(self, net: nn.Module, lr: float = 1e-4, weight_decay: float = 0.0, schedule: str = "constant",
+                 top_fill: float = 0.8, top_weight: float = 1.0):
+        super().__init__(net, lr, weight_decay, schedule)
+        self.top_fill, self.top_weight = float(top_fill), float(top_weight)
+
+    def forward(self, x):
+        return self.net(x)
+
+    def _step(self, batch, split: str):
+        x, y = batch
+        pred = self.net(x)
+        w = torch.where(y >= self.top_fill, self.top_weight, 1.0)
+        loss = (w * (pred - y) ** 2).mean()
+        self._log(f"{split}_loss", loss, len(y))
+        self._log(f"{split}_mae", (pred - y).abs().mean(), len(y), prog_bar=False)
+        top = y >= self.top_fill
+        if bool(top.any()):
+            self._log(f"{split}_mae_top", (pred - y)[top].abs().mean(), int(top.sum()), prog_bar=False)
         return loss

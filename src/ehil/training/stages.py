@@ -1,7 +1,8 @@
 """The training stages (Algorithm 1): F1, then F2 initialised from F1, then F3 on
 the features of F2's f(.) computed once; and the BC baseline end to end. ``train_state_target``
 trains a second F2, from F1 as well, on the target's view (``data.target_view``), for the
-method ehil_target_view.
+method ehil_target_view; ``train_fill`` the fill network on that view, from that F2's trunk, for
+the method ehil_fill_stop.
 
 Each stage runs inside an MLflow run (``ehil.tracking.stage_run``); Lightning's
 MLFlowLogger writes the per-epoch metrics into that same run. Checkpoints live
@@ -28,11 +29,12 @@ from torch.utils.data import DataLoader, TensorDataset
 from ehil import vocabulary
 from ehil.config import paths, to_dict
 from ehil.data.ingest import check_aligned, load_frames
+from ehil.data.label import fill_fractions, retreat_fill
 from ehil.models import io
 from ehil.models.inference import embed_frames
 from ehil.tracking import tracking_uri
 from ehil.training.data import PouringDataModule
-from ehil.training.modules import ClassifierModule, RegressionModule
+from ehil.training.modules import ClassifierModule, FillModule, RegressionModule
 
 OMEGA_SCALE = 0.1  # rad/s: F3's outputs are O(1) in these units
 THETA_SCALE = 1.0  # rad
@@ -58,13 +60,18 @@ def run_key(cfg, stage: str, data_hash: str) -> str:
     included (the cosine schedule spans the epochs), so a changed config starts a new run and only
     an interrupted identical one resumes."""
     relevant = {k: to_dict(cfg[k]) for k in ("model", "train", "trainer", "data") if k in cfg}
-    if stage != "train_state_target":  # a view only the target-view F2 reads
+    if stage not in VIEW_STAGES:  # a view only these read
         relevant.get("data", {}).pop("target_view", None)
+    if stage != "train_fill":  # the fill network's own settings
+        relevant.get("train", {}).pop("fill", None)
     epochs = relevant["train"].pop("epochs", {}) or {}
     relevant["train"]["epochs"] = epochs.get(stage.removeprefix("train_"))  # not the other hierarchies'
     relevant["seed"] = cfg.seed
     blob = json.dumps({"stage": stage, "cfg": relevant, "data": data_hash}, sort_keys=True, default=str)
     return hashlib.md5(blob.encode()).hexdigest()[:12]
+
+
+VIEW_STAGES = ("train_state_target", "train_fill")  # the trainings that read the target's view
 
 
 def bc_horizon_frames(cfg) -> int:
@@ -199,7 +206,37 @@ def train_state_target(cfg, data_hash: str = "", run_id: str | None = None, fast
 
 def stage_dataset(cfg, stage: str) -> Path:
     """The dataset whose frames a training stage reads (its data hash fingerprints them)."""
-    return Path(cfg.data.target_view.out_dir) if stage == "train_state_target" else paths(cfg)["dataset"]
+    return Path(cfg.data.target_view.out_dir) if stage in VIEW_STAGES else paths(cfg)["dataset"]
+
+
+@seeded
+def train_fill(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    """The fill network of method ehil_fill_stop: V / V_all of the target from its view, the trunk
+    initialised from the target-view F2's (it already reads the fill there), trained on every
+    phase's frames. Its document carries the view and where the demonstrators began to slow
+    down (``retreat_fill``, ``overshoot``: ``ehil.data.label.retreat_fill`` over the train split),
+    which the method's stop reads."""
+    f = cfg.train.fill
+    dataset = stage_dataset(cfg, "train_fill")
+    check_aligned(paths(cfg)["dataset"], dataset)
+    init, init_doc = io.load(model_path(cfg, str(f.init_from)))
+    view = init_doc.get("view")
+    if not view:
+        raise ValueError(f"{model_path(cfg, str(f.init_from))}: the network's document names no view; train.fill.init_from "
+                         f"must be a network trained on the target's view (state_target)")
+    net = io.build("fill", to_dict(cfg.model), int(cfg.data.label.n_states))
+    net.trunk.load_state_dict(init.trunk.state_dict())
+    t = cfg.train
+    data = PouringDataModule(dataset, paths(cfg)["labels"], "fill", t.batch_size, t.num_workers, int(f.frame_stride),
+                             to_dict(t.augment), None, int(cfg.seed))
+    module = FillModule(net, float(f.lr), float(t.weight_decay), str(t.lr_schedule), float(f.top_fill),
+                        float(f.top_weight))
+    trainer = fit(cfg, "train_fill", module, data, t.epochs.fill, data_hash, run_id, fast_dev_run)
+    labels = data.rows("train")
+    demos = retreat_fill(labels, fill_fractions(dataset))
+    path = save_model(model_path(cfg, "fill"), net, "fill", cfg, view=view, initialised_from=str(f.init_from),
+                      consecutive_frames=int(f.consecutive_frames), **demos)
+    return net, trainer, path
 
 
 def action_features(cfg, state_net, split: str, stride: int):
@@ -242,4 +279,4 @@ def train_bc(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: 
 
 
 STAGES = {"train_phase": train_phase, "train_state": train_state, "train_action": train_action, "train_bc": train_bc,
-          "train_state_target": train_state_target}
+          "train_state_target": train_state_target, "train_fill": train_fill}

@@ -31,8 +31,9 @@ PIXEL_MAX = 255.0  # training divides by it; the bundle's manifest states the sa
 PIXEL_MEAN, PIXEL_STD = 0.5, 0.25
 
 # The trained networks, one folder each under the models directory (train.out_dir). state_target is
-# F2 reading the target's view (crop_view) instead of the whole frame (method ehil_target_view).
-NETWORKS = ("phase", "state", "action", "bc", "state_target")
+# F2 reading the target's view (crop_view) instead of the whole frame (method ehil_target_view); fill
+# reads the target's fill V / V_all from the same view (method ehil_fill_stop).
+NETWORKS = ("phase", "state", "action", "bc", "state_target", "fill")
 
 
 def crop_view(image, box):
