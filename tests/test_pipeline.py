@@ -117,8 +117,8 @@ def test_repro_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro)
     proj, _, _, _ = repro
     ladder = yaml.safe_load((proj / "breakdowns/diagnose.json").read_text())
     rungs = ladder["rungs"]
-    assert list(rungs) == ["operator", "oracle_both", "oracle_state", "oracle_phase", "ehil", "bc", "ehil_target_view",
-                           "ehil_fill_stop"]
+    assert list(rungs) == ["operator", "oracle_both", "oracle_state", "oracle_phase", "ehil", "bc", "ehil_fill_stop",
+                           "ehil_target_view"]
     for name, r in rungs.items():
         assert r["overall"]["trials"] == 2 and 0.0 <= r["overall"]["ci95"][0] <= r["overall"]["ci95"][1] <= 1.0
         assert r["diagnostic"] == name.startswith("oracle")
@@ -308,7 +308,7 @@ def test_metrics_hold_the_headline_and_breakdowns_the_rest(repro):
     shown = run(*dvc, "metrics", "show", "--json")
     assert shown.returncode == 0, shown.stderr
     flat = {f"{f}:{k}": v for f, d in json.loads(shown.stdout)[""]["data"].items() for k, v in _leaves(d["data"])}
-    assert len(flat) < 150, f"{len(flat)} metrics columns"
+    assert len(flat) < 175, f"{len(flat)} metrics columns"  # the headline of 4 methods is ~155; every leaf, ~1,500
     breakdowns = {"per_scene", "per_scene_test", "per_scene_lambda", "ehil_per_scene", "ehil_per_shape", "grid",
                   "perturbations", "bundle_files_sha256", "files", "failures", "spilled_by_cause_ml"}
     assert not [k for k in flat if breakdowns & set(k.replace(":", ".").split("."))]
