@@ -81,6 +81,21 @@ def write_untrained_networks(models_dir, model_cfg: dict, n_states: int, view: d
     return Path(models_dir)
 
 
+def write_view_bundle(root, model_cfg: dict, n_states: int, box, methods, seed: int) -> Path:
+    """``root/models``: untrained networks (seeded) with the target's view ``box`` at 36x25, and
+    ``root/bundle``: the bundle of ``methods`` exported from them."""
+    import torch
+
+    from ehil.deploy.export import write_bundle
+    from ehil.policy.constraints import SafetyLimits
+
+    root = Path(root)
+    torch.manual_seed(seed)
+    write_untrained_networks(root / "models", model_cfg, n_states, view={"name": "target", "box": box, "resize": [36, 25]})
+    write_bundle(root / "bundle", root / "models", SafetyLimits.from_stats(STATS), 0.2, (64, 48), methods=methods)
+    return root
+
+
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync",
                   "--autoplay-policy=no-user-gesture-required", "--window-size=1600,1000")

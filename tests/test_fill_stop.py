@@ -16,7 +16,6 @@ from hypothesis import strategies as st
 
 from ehil.data.label import LabelError, fill_fractions, retreat_fill
 from ehil.deploy.bundle import BundleError, load_bundle, manifest_digest
-from ehil.deploy.export import write_bundle
 from ehil.deploy.runtime import Runtime
 from ehil.evaluation.online import plan_trials
 from ehil.models.inference import to_tensor
@@ -146,17 +145,12 @@ def test_retreat_fill_is_where_the_demonstrators_began_to_slow_down():
 # --- bundle and runtime ------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def fill_bundle(tmp_path_factory, smoke_cfg):
-    from conftest import write_untrained_networks
+    from conftest import write_view_bundle
 
     from ehil.config import to_dict
 
-    root = tmp_path_factory.mktemp("fill_bundle")
-    torch.manual_seed(2)
-    write_untrained_networks(root / "models", to_dict(smoke_cfg.model), N,
-                             view={"name": "target", "box": BOX, "resize": [36, 25]})
-    write_bundle(root / "bundle", root / "models", SafetyLimits.from_stats(STATS), 0.2, (64, 48),
-                 methods=("ehil", "bc", "ehil_fill_stop"))
-    return root
+    return write_view_bundle(tmp_path_factory.mktemp("fill_bundle"), to_dict(smoke_cfg.model), N, BOX,
+                             ("ehil", "bc", "ehil_fill_stop"), seed=2)
 
 
 def test_the_variant_reads_the_fill_from_the_target_view(fill_bundle):

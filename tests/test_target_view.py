@@ -9,15 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from conftest import STATS
 
 from ehil.data.ingest import check_aligned
 from ehil.deploy.bundle import BundleError, load_bundle, manifest_digest
-from ehil.deploy.export import write_bundle
 from ehil.deploy.runtime import Runtime
 from ehil.evaluation.online import plan_trials
 from ehil.models.inference import to_tensor
-from ehil.policy.constraints import SafetyLimits
 from ehil.vocabulary import crop_view
 
 N = 8
@@ -79,17 +76,12 @@ def test_ingest_of_a_view_writes_the_same_frames_cropped(recorded, dataset, tmp_
 @pytest.fixture(scope="module")
 def view_bundle(tmp_path_factory, smoke_cfg):
     """Untrained networks of the smoke profile's size, the target-view F2 among them, exported."""
-    from conftest import write_untrained_networks
+    from conftest import write_view_bundle
 
     from ehil.config import to_dict
 
-    root = tmp_path_factory.mktemp("view_bundle")
-    torch.manual_seed(1)
-    write_untrained_networks(root / "models", to_dict(smoke_cfg.model), N,
-                             view={"name": "target", "box": BOX, "resize": [36, 25]})
-    write_bundle(root / "bundle", root / "models", SafetyLimits.from_stats(STATS), 0.2, (64, 48),
-                 methods=("ehil", "bc", "ehil_target_view"))
-    return root
+    return write_view_bundle(tmp_path_factory.mktemp("view_bundle"), to_dict(smoke_cfg.model), N, BOX,
+                             ("ehil", "bc", "ehil_target_view"), seed=1)
 
 
 def test_the_variant_reads_its_state_from_the_target_view(view_bundle):
