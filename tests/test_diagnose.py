@@ -2,10 +2,11 @@
 labels, the oracle is one-hot truth, and no oracle can be exported."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from ehil.data.label import phases_from_truth, states_from_phases
-from ehil.evaluation.diagnose import ORACLE_RUNGS, TruePerception, next_true_phase, true_state
+from ehil.evaluation.diagnose import ORACLE_RUNGS, TruePerception, fill_reading_errors, next_true_phase, true_state
 from ehil.policy.methods import METHODS
 from ehil.sim.record import plan_demonstrations, run_teleop
 from ehil.sim.world import PouringWorld
@@ -87,3 +88,21 @@ def test_the_controller_slows_down_when_either_network_brings_it_to_state_n():
     assert d.loc["a", "t_true_s"] == pytest.approx(0.24)
     assert d.loc["a", "delay_s"] == pytest.approx(-0.08) and d.loc["b", "delay_s"] == pytest.approx(0.08)
     assert d.loc["a", "fill_at_controller_slow"] == pytest.approx(0.90) and d.loc["a", "method"] == "ehil_target_view"
+
+
+def test_the_fill_readings_error_is_read_where_the_stop_acts():
+    """Bias and MAE of the fill network's closed-loop readings, on pouring steps at least 80 % full only."""
+    records = pd.DataFrame({"trial_id": ["a", "b", "c"], "method": ["ehil_fill_stop", "ehil_fill_stop", "ehil"],
+                            "scene": [17, 21, 17], "case": ["seen", "unseen", "seen"], "capacity_ml": 200.0})
+    traces = pd.DataFrame({
+        "trial_id": ["a"] * 4 + ["b"] * 3 + ["c"] * 2,
+        "phase": [1, 1, 1, 2, 1, 1, 0, 1, 1],
+        "true_target_ml": [100.0, 170.0, 190.0, 196.0, 180.0, 190.0, 190.0, 180.0, 190.0],
+        "fill_reading": [0.2, 0.87, 0.96, 0.1, 0.78, 0.83, 0.0, np.nan, np.nan]})
+    got = fill_reading_errors(records, traces)
+    assert set(got) == {"ehil_fill_stop"}  # the paper's EHIL reads no fill
+    f = got["ehil_fill_stop"]
+    assert f["diagnostic"] and f["seen"]["steps"] == 2 and f["unseen"]["steps"] == 2  # < 80 %, slowing, approaching: out
+    assert f["seen"]["bias_pts"] == pytest.approx(1.5) and f["seen"]["mae_pts"] == pytest.approx(1.5)
+    assert f["unseen"]["bias_pts"] == pytest.approx(-12.0) and f["per_scene"]["21"]["trials"] == 1
+    assert fill_reading_errors(records, traces.drop(columns="fill_reading")) == {}

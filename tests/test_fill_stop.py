@@ -21,6 +21,7 @@ from ehil.evaluation.online import plan_trials
 from ehil.models.inference import to_tensor
 from ehil.policy.constraints import SafetyLimits
 from ehil.policy.controller import EhilController, FillStopController
+from ehil.sim.world import PouringWorld
 from ehil.vocabulary import crop_view
 
 N = 8
@@ -63,6 +64,7 @@ def test_the_target_read_full_on_enough_frames_starts_slowing_down():
     d = ctl.decide(POURING, STATE_5, 0.3, 0.94)  # F1 and F2 still say pouring, state 5
     assert (d.phase, d.state) == (2, N)
     assert d.rules[0].startswith("fill 0.940 >= 0.930 on 2 frames: pouring -> slowing down")
+    assert d.fill == 0.94  # the decision carries the reading it acted on (the trace's fill_reading)
     lo, hi = limits().omega_range(N)
     assert lo <= d.omega <= hi  # M(.) of state N, as when F1 says slowing down
     d = ctl.decide([0.0, 0.0, 0.0, 1.0], STATE_5, -0.3, 0.2)  # leaving is still F1's to say
@@ -155,7 +157,6 @@ def fill_bundle(tmp_path_factory, smoke_cfg):
 
 def test_the_variant_reads_the_fill_from_the_target_view(fill_bundle):
     from ehil.models import io
-    from ehil.sim.world import PouringWorld
 
     bundle = load_bundle(fill_bundle / "bundle")
     m = bundle.manifest
@@ -173,6 +174,19 @@ def test_the_variant_reads_the_fill_from_the_target_view(fill_bundle):
     assert isinstance(variant.controller, FillStopController) and variant.controller.retreat_fill == 0.93
     d = variant.step(frame)
     assert len(d.state_probs) == N + 2 and d.rules
+
+
+def test_a_trial_traces_the_fill_reading_of_every_step(fill_bundle):
+    from ehil.rollout.trial import Trial, run_trial
+
+    bundle = load_bundle(fill_bundle / "bundle")
+    trial = Trial("success", "seen", 18, 3, "ehil_fill_stop")
+    variant = run_trial(Runtime(bundle, "ehil_fill_stop"), trial, resolution=(160, 120)).trace
+    assert len(variant) > 10 and variant.fill_reading.notna().all()
+    frame = PouringWorld(resolution=(160, 120)).reset(18, 3).frame
+    assert variant.fill_reading.iloc[0] == pytest.approx(Runtime(bundle, "ehil_fill_stop").infer(frame)["fill"], abs=1e-6)
+    paper = run_trial(Runtime(bundle, "ehil"), Trial("success", "seen", 18, 3, "ehil"), resolution=(160, 120)).trace
+    assert paper.fill_reading.isna().all()  # the paper's EHIL reads no fill
 
 
 @pytest.mark.parametrize("edit, match", [

@@ -177,6 +177,32 @@ def slowing_delays(records: pd.DataFrame, traces: pd.DataFrame, slow_fill: float
     return d
 
 
+def fill_reading_errors(records: pd.DataFrame, traces: pd.DataFrame, top: float = 0.8) -> dict:
+    """The fill network's closed-loop error, per method that reads one (``fill_reading`` in its
+    traces, e.g. ehil_fill_stop): on the steps while pouring (the phase its stop rule acts in) with
+    the target truly at least ``top`` full, the reading less the true V / V_all in points of the
+    capacity (bias: mean; mae: mean absolute), per scene and over seen and unseen scenes.
+    Diagnostic: it reads the world's ground truth after the pour, never while it runs."""
+    if "fill_reading" not in traces or not len(traces):
+        return {}
+    t = traces[traces.fill_reading.notna() & (traces.phase == 1)]
+    cols = ["trial_id", "method", "scene", "case", "capacity_ml"]
+    t = t.merge(records[cols], on="trial_id", how="inner")
+    t = t.assign(truth=t.true_target_ml / t.capacity_ml)
+    t = t[t.truth >= top].assign(error_pts=lambda d: 100 * (d.fill_reading - d.truth))
+
+    def figures(g):
+        return {"steps": int(len(g)), "trials": int(g.trial_id.nunique()),
+                "bias_pts": float(g.error_pts.mean()) if len(g) else float("nan"),
+                "mae_pts": float(g.error_pts.abs().mean()) if len(g) else float("nan")}
+
+    out = {}
+    for method, g in t.groupby("method"):
+        out[method] = {"diagnostic": True, "top_fill": top, **{case: figures(g[g.case == case]) for case in ("seen", "unseen")},
+                       "per_scene": {str(int(s)): figures(h) for s, h in g.groupby("scene")}}
+    return out
+
+
 def top_state_accuracy(predictions: pd.DataFrame, n_states: int, column: str = "state_pred") -> pd.DataFrame:
     """F2's accuracy on the test frames labelled N-1 and N, per scene (offline, from evaluate_offline;
     ``column``: which F2's predictions, state_target_pred for the target view's)."""
@@ -328,5 +354,6 @@ def diagnose(cfg, models_dir, labels_dir, dataset_dir, online_dir, predictions_p
             t = tv[tv.scene.isin(v["scenes"])]
             v["f2_target_view_top_state_accuracy"] = (float((t.accuracy * t.frames).sum() / t.frames.sum())
                                                       if len(t) else float("nan"))
+    summary["fill_reading"] = fill_reading_errors(paper, paper_traces)
     summary["slow_fill"] = slow_fill
     return records, oracle_traces, delays, summary

@@ -34,6 +34,7 @@ class Decision:
     theta_model: float | None = None  # BC's output before M(.)
     rules: list = field(default_factory=list)  # why, in words
     held: bool = False  # a bad frame or model output: the robot held still
+    fill: float | None = None  # the fill network's reading V / V_all (methods with one, e.g. ehil_fill_stop)
 
 
 class EhilController:
@@ -252,6 +253,7 @@ class FillStopController(EhilController):
             self.phase = 2  # B(.) below starts from slowing down; F1 may still move on to leaving
             why = (f"fill {fill:.3f} >= {self.stop_fill:.3f} on {self.fill_run} frames: pouring -> slowing down")
         d = super().decide(phase_probs, state_probs, omega_model)
+        d.fill = fill
         if why:
             d.rules.insert(0, why)
         return d

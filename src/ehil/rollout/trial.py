@@ -77,6 +77,7 @@ def run_trial(runtime, trial: Trial, physics=None, resolution=CAMERA_RESOLUTION,
         row = {"step": d.step, "t": d.t, "phase": d.phase, "state": d.state, "omega": d.omega, "theta": d.theta,
                "omega_model": d.omega_model, "theta_model": d.theta_model, "phase_candidate": d.phase_candidate,
                "state_candidate": d.state_candidate, "held": d.held, "rules": "; ".join(d.rules),
+               "fill_reading": float("nan") if d.fill is None else d.fill,  # NaN: the method reads no fill
                "true_target_ml": truth.target_ml, "true_outflow_ml_s": truth.outflow_ml_s,
                "true_inflow_ml_s": truth.inflow_ml_s, "true_in_flight_ml": truth.in_flight_ml,
                "true_spilled_ml": truth.spilled_ml}
@@ -129,7 +130,9 @@ def _decision_frame(frame, row, record: dict, cap: float, scale: int) -> np.ndar
         line1 = f"{record['method']} t={row.t:5.2f}s c={c} {PHASE_NAMES[c]} s={int(row.state)}"
     else:
         line1 = f"{record['method']} t={row.t:5.2f}s"
-    line2 = f"w={math.degrees(row.omega):+.1f}deg/s th={math.degrees(row.theta):.1f}deg fill {100 * row.true_target_ml / cap:.0f}%"
+    read = getattr(row, "fill_reading", float("nan"))
+    line2 = (f"w={math.degrees(row.omega):+.1f}deg/s th={math.degrees(row.theta):.1f}deg fill {100 * row.true_target_ml / cap:.0f}%"
+             + ("" if math.isnan(read) else f" (read {100 * read:.0f}%)"))
     line3 = (row.rules or "")[: 8 * scale * w // 50]
     for i, text in enumerate((line1, line2, line3)):
         cv2.putText(band, text, (12, 13 + 14 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
