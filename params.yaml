@@ -159,6 +159,7 @@ train:
     action: 30
     bc: 6
     fill: 6
+    fill_dagger: 2
   bc_horizon_s: 0.4
   action_phases:
   - 1
@@ -170,6 +171,37 @@ train:
     top_fill: 0.8
     top_weight: 4.0
     consecutive_frames: 2
+  fill_dagger:
+    init_from: fill
+    lr: 0.0001
+    rollouts:
+      out_dir: data/fill_rollouts
+      method: ehil_fill_stop
+      scenes:
+      - 1
+      - 2
+      - 3
+      - 4
+      - 5
+      - 6
+      - 7
+      - 8
+      - 9
+      - 10
+      - 11
+      - 12
+      - 13
+      - 14
+      - 15
+      - 16
+      - 17
+      - 18
+      - 19
+      - 20
+      trials_per_scene: 4
+      seed_offset: 500
+      keep_stride: 4
+      keep_above: 0.8
 trainer:
   _target_: lightning.Trainer
   accelerator: cpu
@@ -208,6 +240,7 @@ deploy:
   - bc
   - ehil_target_view
   - ehil_fill_stop
+  - ehil_fill_dagger
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online

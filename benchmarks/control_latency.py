@@ -1,6 +1,7 @@
 """Benchmark (not a test): latency of one control step (camera frame in, omega/theta out:
 preprocessing, the bundle's ONNX networks in ONNX Runtime on one thread, B(.) and M(.)) for
-EHIL, BC, EHIL with F2 on the target's view (ehil_target_view) and EHIL with the fill stop (ehil_fill_stop), per profile, on one CPU core. Networks are untrained (random weights): the cost
+EHIL, BC, EHIL with F2 on the target's view (ehil_target_view) and EHIL with the fill stop (ehil_fill_stop; ehil_fill_dagger
+runs the same networks' shapes), per profile, on one CPU core. Networks are untrained (random weights): the cost
 does not depend on the weights. The last line is the figures as JSON.
 
     python benchmarks/control_latency.py [--steps 300] [--profiles default,paper]
@@ -26,7 +27,7 @@ from ehil.deploy.runtime import Runtime
 from ehil.models import io
 from ehil.policy.constraints import SafetyLimits
 
-METHODS = ("ehil", "bc", "ehil_target_view", "ehil_fill_stop")
+METHODS = ("ehil", "bc", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger")
 STATS = {"n_states": 8, "omega_bounds_per_state": {str(s): [-1.0, 1.0] for s in range(10)},
          "theta_bounds_per_phase": {str(c): [0.0, 1.5] for c in range(4)}, "omega_approach": 0.5, "omega_leave": -0.6}
 
@@ -42,10 +43,11 @@ def bundle_for(profile: str, out: Path) -> tuple[Path, tuple[int, int], tuple[in
                              ("action", io.build("action", model_cfg, n, state.embed_features), {"output_scale": 0.1}),
                              ("bc", io.build("bc", model_cfg, n), {"output_scale": 1.0, "horizon_s": 0.4}),
                              ("state_target", io.build("state", model_cfg, n), {"view": view}),
-                             ("fill", io.build("fill", model_cfg, n),
-                              {"view": view, "retreat_fill": 0.93, "overshoot": 0.03, "consecutive_frames": 2})):
-        io.save(out / "models" / kind / "model.pt", net, "state" if kind == "state_target" else kind, model_cfg, n,
-                **extra)
+                             *((kind, io.build("fill", model_cfg, n),
+                                {"view": view, "retreat_fill": 0.93, "overshoot": 0.03, "consecutive_frames": 2})
+                               for kind in ("fill", "fill_dagger"))):
+        arch = {"state_target": "state", "fill_dagger": "fill"}.get(kind, kind)  # the folder's network architecture
+        io.save(out / "models" / kind / "model.pt", net, arch, model_cfg, n, **extra)
     write_bundle(out / "bundle", out / "models", SafetyLimits.from_stats(STATS, alpha_max=3.5), 0.2,
                  cfg.data.ingest.resolution, methods=METHODS)
     return out / "bundle", tuple(cfg.data.ingest.resolution), tuple(cfg.world.resolution)

@@ -64,7 +64,7 @@ def dataset(recorded, tmp_path_factory):
 
 
 def write_untrained_networks(models_dir, model_cfg: dict, n_states: int, view: dict | None = None) -> Path:
-    """Untrained networks of every kind (and, with ``view``, the target-view F2 and the fill network) under ``models_dir``,
+    """Untrained networks of every kind (and, with ``view``, the target-view F2 and the fill networks) under ``models_dir``,
     saved as the training stages save them: what export and the runtime cannot tell from trained ones."""
     from ehil.models import io
 
@@ -74,8 +74,9 @@ def write_untrained_networks(models_dir, model_cfg: dict, n_states: int, view: d
             ("bc", io.build("bc", model_cfg, n_states), "bc", {"output_scale": 1.0, "horizon_s": 0.4})]
     if view is not None:
         nets.append(("state_target", io.build("state", model_cfg, n_states), "state", {"view": view}))
-        nets.append(("fill", io.build("fill", model_cfg, n_states), "fill",
-                     {"view": view, "retreat_fill": 0.93, "overshoot": 0.03, "consecutive_frames": 2}))
+        for folder in ("fill", "fill_dagger"):  # two fill networks, each with its own random weights
+            nets.append((folder, io.build("fill", model_cfg, n_states), "fill",
+                         {"view": view, "retreat_fill": 0.93, "overshoot": 0.03, "consecutive_frames": 2}))
     for folder, net, kind, extra in nets:
         io.save(Path(models_dir) / folder / "model.pt", net, kind, model_cfg, n_states, **extra)
     return Path(models_dir)

@@ -14,7 +14,8 @@ from omegaconf import OmegaConf
 from ehil.config import compose
 
 STAGES = ("episodes", "world_failure_modes", "ingest", "ingest_target_view", "label", "train_phase", "train_state",
-          "train_state_target", "train_fill", "train_action", "train_bc", "evaluate_offline", "tune_lambda", "evaluate_online",
+          "train_state_target", "train_fill", "train_action", "train_bc", "evaluate_offline", "tune_lambda", "aggregate_fill",
+          "train_fill_dagger", "evaluate_online",
           "export", "explain", "diagnose")
 
 
@@ -88,16 +89,16 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert yaml.safe_load((proj / "models/lambda.json").read_text())["lambda"] == tuning["lambda"]
     online = yaml.safe_load((proj / "breakdowns/online.json").read_text())
     trials = pd.read_csv(proj / "data/online/trials.csv")
-    # smoke: 1 trial per scene, seen 18 + unseen 21, every method of the bundle (4) on the same seeds
-    assert len(trials[trials.suite == "success"]) == 8
+    # smoke: 1 trial per scene, seen 18 + unseen 21, every method of the bundle (5) on the same seeds
+    assert len(trials[trials.suite == "success"]) == 10
     assert set(trials[trials.method == "ehil"].seed) >= set(trials[trials.method == "bc"].seed)
-    for variant in ("ehil_target_view", "ehil_fill_stop"):
+    for variant in ("ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger"):
         assert set(trials[trials.method == "ehil"].seed) == set(trials[trials.method == variant].seed)
-    for method in ("ehil", "bc", "ehil_target_view", "ehil_fill_stop"):
+    for method in ("ehil", "bc", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger"):
         r = online["success"][method]["overall"]
         assert r["trials"] == 2 and 0.0 <= r["ci95"][0] <= r["rate"] <= r["ci95"][1] <= 1.0
         assert set(online["success"][method]["failures"]) == {"miss", "overflow", "dribble", "surge", "underfill"}
-    assert set(online["adaptability"]) == {"ehil", "ehil_target_view", "ehil_fill_stop"}  # those with a logical graph
+    assert set(online["adaptability"]) == {"ehil", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger"}  # with a graph
     assert set(online["adaptability"]["ehil"]) == {"C2", "C5"} and online["lambda_ablation"]["0.3"]["trials"] == 1
     assert online["manipulability"]["ehil"]["28@90ml"]["goal_ml"] == 90
     traces = pd.read_parquet(proj / "data/online/traces.parquet")
@@ -108,6 +109,13 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert bundle.manifest["metrics"]["online"]["success"]["ehil"]["overall"]["trials"] == 2
     assert "state_target.onnx" in bundle.manifest["files"] and bundle.manifest["views"]["target"]["resize"] == [72, 50]
     assert "fill.onnx" in bundle.manifest["files"] and 0.8 < bundle.manifest["models"]["fill"]["retreat_fill"] < 1.0
+    # the round of aggregation: ehil_fill_stop's rollouts on the smoke profile's scene 18, and the network trained on them
+    rollouts = pd.read_parquet(proj / "data/fill_rollouts/index.parquet")
+    assert set(rollouts.scene) == {18} and rollouts.trial_id.nunique() == 1 and rollouts.fill.max() > 0
+    agg = yaml.safe_load((proj / "metrics/aggregate_fill.json").read_text())
+    assert agg["frames"] == len(rollouts) and agg["rollouts"]["trials"] == 1
+    dagger = bundle.manifest["models"]["fill_dagger"]
+    assert "fill_dagger.onnx" in bundle.manifest["files"] and dagger["retreat_fill"] == bundle.manifest["models"]["fill"]["retreat_fill"]
     assert yaml.safe_load((proj / "metrics/export.json").read_text())["matches_evaluated_bundle"] is True
 
 
@@ -117,8 +125,8 @@ def test_repro_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro)
     proj, _, _, _ = repro
     ladder = yaml.safe_load((proj / "breakdowns/diagnose.json").read_text())
     rungs = ladder["rungs"]
-    assert list(rungs) == ["operator", "oracle_both", "oracle_state", "oracle_phase", "ehil", "bc", "ehil_fill_stop",
-                           "ehil_target_view"]
+    assert list(rungs) == ["operator", "oracle_both", "oracle_state", "oracle_phase", "ehil", "bc", "ehil_fill_dagger",
+                           "ehil_fill_stop", "ehil_target_view"]
     for name, r in rungs.items():
         assert r["overall"]["trials"] == 2 and 0.0 <= r["overall"]["ci95"][0] <= r["overall"]["ci95"][1] <= 1.0
         assert r["diagnostic"] == name.startswith("oracle")
@@ -131,6 +139,9 @@ def test_repro_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro)
     assert trials[trials.rung.str.startswith("oracle")].diagnostic.all()
     assert 0.5 < ladder["slow_fill"] < 1.0
     assert (proj / "plots/diagnose_ladder.png").is_file()
+    # the fill networks' closed-loop readings (a diagnostic: the truth after the pour), per method that reads one
+    assert set(ladder["fill_reading"]) <= {"ehil_fill_stop", "ehil_fill_dagger"}
+    assert all(f["diagnostic"] for f in ladder["fill_reading"].values())
 
 
 def test_repro_explains_predictions_perturbations_and_failures(repro):
@@ -207,7 +218,8 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     assert "success.ehil.overall.rate" in online.data.metrics and "success.bc.unseen.trials" in online.data.metrics
     # one child run per method, its figures named as a sweep job's: they chart side by side
     per_method = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{online.info.run_id}'")
-    assert sorted(r.data.tags["method"] for r in per_method) == ["bc", "ehil", "ehil_fill_stop", "ehil_target_view"]
+    assert sorted(r.data.tags["method"] for r in per_method) == ["bc", "ehil", "ehil_fill_dagger", "ehil_fill_stop",
+                                                                 "ehil_target_view"]
     for r in per_method:
         m = r.data.tags["method"]
         assert r.data.metrics["success.overall.rate"] == online.data.metrics[f"success.{m}.overall.rate"]
@@ -223,7 +235,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     mlflow.set_tracking_uri(env["MLFLOW_TRACKING_URI"])
     logged = {m.name: m for m in mlflow.search_logged_models(experiment_ids=[exp.experiment_id], output_format="list",
                                                              filter_string=f"source_run_id = '{export.info.run_id}'")}
-    assert {"phase", "state", "action", "bc", "state_target", "fill"} <= set(logged)
+    assert {"phase", "state", "action", "bc", "state_target", "fill", "fill_dagger"} <= set(logged)
     state = mlflow.pyfunc.load_model(logged["state"].model_uri)
     assert [i.name for i in state.metadata.signature.inputs] == ["x"]
     import numpy as np
@@ -308,7 +320,7 @@ def test_metrics_hold_the_headline_and_breakdowns_the_rest(repro):
     shown = run(*dvc, "metrics", "show", "--json")
     assert shown.returncode == 0, shown.stderr
     flat = {f"{f}:{k}": v for f, d in json.loads(shown.stdout)[""]["data"].items() for k, v in _leaves(d["data"])}
-    assert len(flat) < 175, f"{len(flat)} metrics columns"  # the headline of 4 methods is ~155; every leaf, ~1,500
+    assert len(flat) < 200, f"{len(flat)} metrics columns"  # the headline of 5 methods is ~180; every leaf, ~1,500
     breakdowns = {"per_scene", "per_scene_test", "per_scene_lambda", "ehil_per_scene", "ehil_per_shape", "grid",
                   "perturbations", "bundle_files_sha256", "files", "failures", "spilled_by_cause_ml"}
     assert not [k for k in flat if breakdowns & set(k.replace(":", ".").split("."))]

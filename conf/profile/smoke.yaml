@@ -33,6 +33,11 @@ train:
     action: 2
     bc: 1
     fill: 1
+    fill_dagger: 1
+  fill_dagger:
+    rollouts:
+      scenes: [18]
+      trials_per_scene: 1
 deploy:
   tune:
     grid: [0.0, 0.2, 0.4]

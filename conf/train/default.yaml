@@ -19,6 +19,7 @@ epochs:
   action: 30
   bc: 6
   fill: 6  # the fill network (method ehil_fill_stop), from the target-view F2's trunk
+  fill_dagger: 2  # the fill network again after a round of aggregation (method ehil_fill_dagger), from fill's weights
 bc_horizon_s: 0.4  # BC's target: the tilt this far ahead (the tilt now is visible; the next pose is the action)
 action_phases: [1, 2]  # F3 acts in pouring and slowing down (Algorithm 2); approach/leave use fixed velocities
 fill:  # stage train_fill: the fill network of method ehil_fill_stop (V / V_all from the target's view)
@@ -28,3 +29,14 @@ fill:  # stage train_fill: the fill network of method ehil_fill_stop (V / V_all 
   top_fill: 0.8  # frames at least this full ...
   top_weight: 4.0  # ... weigh this much more in the loss: the stop is decided there
   consecutive_frames: 2  # the stop needs the fill read on this many frames in a row (one bad frame does not stop)
+fill_dagger:  # stages aggregate_fill and train_fill_dagger: a round of data aggregation (DAgger) for the fill network
+  init_from: fill  # it starts as train_fill's network ...
+  lr: 1.0e-4  # ... so a third of train_fill's rate: it adapts a trained network, on the same demonstrations
+  rollouts:  # stage aggregate_fill: the learner's own pours in the world, each frame labelled by the target's true fill
+    out_dir: data/fill_rollouts
+    method: ehil_fill_stop  # the controller whose visits are kept (DAgger runs the learner's policy)
+    scenes: ${data.label.train_scenes}  # the training scenes only: the suites' unseen scenes stay unseen
+    trials_per_scene: 4
+    seed_offset: 500  # world seeds seed + 100 scene + 500 + i: no suite's (they use offsets below 100)
+    keep_stride: 4  # every 4th step, as train_fill's frame_stride ...
+    keep_above: 0.8  # ... and every step at least this full (train.fill.top_fill: where the stop is decided)

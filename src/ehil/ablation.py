@@ -19,6 +19,7 @@ import mlflow
 from omegaconf import DictConfig, OmegaConf
 
 from ehil.config import paths
+from ehil.evaluation.aggregate import aggregate_round
 from ehil.evaluation.lambda_tuning import tune_and_write
 from ehil.evaluation.offline import evaluate_offline
 from ehil.evaluation.online import evaluate_models, method_figures, plan_trials, summarise
@@ -35,6 +36,17 @@ def closed_loop(cfg: DictConfig, method, p: dict, out_dir: Path) -> dict:
     return summarise(records)
 
 
+def aggregate(cfg: DictConfig, p: dict) -> None:
+    """Stage aggregate_fill's round inside a job (method ehil_fill_dagger), with the lambda tuned for
+    the job's networks (tune_lambda reads F1 and F2 alone, which are trained by then)."""
+    tune_and_write(cfg, p["models"])
+    _, _, summary = aggregate_round(cfg, p["models"], p["labels"], progress=False)
+    mlflow.log_metrics(numbers(summary))
+
+
+STEPS = {"aggregate_fill": aggregate}  # a method's training steps that are not trainings
+
+
 def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
     """The job's figures are named as the pipeline names them (``test_hierarchy2_accuracy`` as
     evaluate_offline's, ``lambda``, ``success.seen.rate`` as evaluate_online's run of each
@@ -45,7 +57,8 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
     method = get_method(str(cfg.method.name))
     logged = cfg
     cfg = OmegaConf.merge(cfg, {"train": {"out_dir": str(out_dir / "models"),
-                                          "checkpoints_dir": str(out_dir / "checkpoints")}})
+                                          "checkpoints_dir": str(out_dir / "checkpoints"),
+                                          "fill_dagger": {"rollouts": {"out_dir": str(out_dir / "fill_rollouts")}}}})
     p = paths(cfg)
     read = data_hash(cfg)
     with stage_run(f"experiment {method.name} seed={cfg.seed}", logged, read) as run:
@@ -55,6 +68,9 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
                          "ehil.job_dir": str(job_dir)})
         for name in method.training_stages:
             with child_run(name) as child:
+                if name in STEPS:
+                    STEPS[name](cfg, p)
+                    continue
                 net, trainer, path = STAGES[name](cfg, data_hash(cfg, stage_dataset(cfg, name)), child.info.run_id)
                 mlflow.log_artifact(str(path), "model")
         metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], out_dir / "plots", methods=(method.name,),

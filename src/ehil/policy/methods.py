@@ -234,6 +234,23 @@ class Bc(Method):
         return {"bc_mse": ((g.tilt_pred - g.tilt_target) ** 2).mean()}
 
 
+def load_view_network(models_dir, folder: str, stage: str):
+    """A network that reads a view (``models/<folder>``): (network, its document, the view it
+    names); one whose document names no view fails, naming the folder and the stage that trains it."""
+    from ehil.models import io  # torch, as above
+
+    net, doc = io.load(model_path(models_dir, folder))
+    view = doc.get("view")
+    if not view:
+        raise ValueError(f"{models_dir}/{folder}: the network's document names no view (train it with stage {stage})")
+    return net, doc, view
+
+
+def view_manifest(view: dict) -> dict:
+    """The manifest's ``views`` entry of a network's view: its box and resolution, by name."""
+    return {view["name"]: {"box": view["box"], "resize": view["resize"]}}
+
+
 class EhilTargetView(Ehil):
     """EHIL whose state comes from an F2 that reads the target's view: the target's region of the
     frame (``data.target_view``: a box from the fixed camera's calibration) at about the camera's
@@ -248,19 +265,14 @@ class EhilTargetView(Ehil):
     views = {"state_target": "target"}
 
     def export_modules(self, models_dir):
-        from ehil.models import io  # torch, as above
-        from ehil.models.heads import Probabilities
+        from ehil.models.heads import Probabilities  # torch, as above
 
         exported, info = super().export_modules(models_dir)
-        net, doc = io.load(model_path(models_dir, "state_target"))
-        view = doc.get("view")
-        if not view:
-            raise ValueError(f"{models_dir}/state_target: the network's document names no view (train it with "
-                             f"stage train_state_target)")
+        net, doc, view = load_view_network(models_dir, "state_target", "train_state_target")
         exported.append(Exported("state_target", Probabilities(net), view["name"], ("p_state",),
                                  {"input": f"view {view['name']!r} batch", "output": f"P(s), {info['n_states'] + 2}",
                                   "view": view["name"]}))
-        return exported, {**info, "views": {view["name"]: {"box": view["box"], "resize": view["resize"]}}}
+        return exported, {**info, "views": view_manifest(view)}
 
     def infer(self, models, inputs):
         out = super().infer(models, inputs)  # F1's phase; F3's omega on the paper's F2's f(.)
@@ -299,51 +311,48 @@ class EhilFillStop(Ehil):
     F1, F2, F3 on f(.), B(.) with the same lambda, M(.) and the rest of Algorithm 2 are the paper's."""
 
     name = "ehil_fill_stop"
+    fill_network = "fill"  # models/<fill_network>: which fill network reads the fill (also its bundle file's stem)
     networks = (*Ehil.networks, "fill")
     training_stages = (*Ehil.training_stages, "train_state_target", "train_fill")  # fill starts from state_target
     views = {"fill": "target"}
 
     def export_modules(self, models_dir):
-        from ehil.models import io  # torch, as above
-
         exported, info = super().export_modules(models_dir)
-        net, doc = io.load(model_path(models_dir, "fill"))
-        view = doc.get("view")
-        if not view:
-            raise ValueError(f"{models_dir}/fill: the network's document names no view (train it with stage train_fill)")
-        exported.append(Exported("fill", net, view["name"], ("fill",), {
+        net, doc, view = load_view_network(models_dir, self.fill_network, self.training_stages[-1])
+        exported.append(Exported(self.fill_network, net, view["name"], ("fill",), {
             "input": f"view {view['name']!r} batch", "output": "the target's fill V / V_all", "view": view["name"],
             "retreat_fill": float(doc["retreat_fill"]), "overshoot": float(doc["overshoot"]),
             "consecutive_frames": int(doc["consecutive_frames"])}))
-        return exported, {**info, "views": {view["name"]: {"box": view["box"], "resize": view["resize"]}}}
+        return exported, {**info, "views": view_manifest(view)}
 
     def manifest_problems(self, manifest):
-        f = (manifest.get("models") or {}).get("fill")
+        field = f"models.{self.fill_network}"
+        f = (manifest.get("models") or {}).get(self.fill_network)
         if not isinstance(f, dict):
-            return ["field 'models.fill' is missing (the fill network's description)"]
+            return [f"field '{field}' is missing (the fill network's description)"]
         problems = []
         for key, low in (("retreat_fill", "0 < "), ("overshoot", "0 <= ")):
             v = f.get(key)
             number = isinstance(v, (int, float)) and not isinstance(v, bool) and v == v
             if not number or not (0 < v <= 1 if key == "retreat_fill" else 0 <= v <= 1):
-                problems.append(f"field 'models.fill.{key}' is {v!r}, expected a fraction of the capacity, {low}x <= 1")
+                problems.append(f"field '{field}.{key}' is {v!r}, expected a fraction of the capacity, {low}x <= 1")
         n = f.get("consecutive_frames")
         if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= 25:
-            problems.append(f"field 'models.fill.consecutive_frames' is {n!r}, expected 1 to 25 frames")
+            problems.append(f"field '{field}.consecutive_frames' is {n!r}, expected 1 to 25 frames")
         if not problems and f["overshoot"] >= f["retreat_fill"]:
-            problems.append(f"field 'models.fill.overshoot' is {f['overshoot']!r}, expected less than retreat_fill "
+            problems.append(f"field '{field}.overshoot' is {f['overshoot']!r}, expected less than retreat_fill "
                             f"{f['retreat_fill']!r}")
         return problems
 
     def controller(self, limits, manifest, lam=None):
-        f = manifest["models"]["fill"]
+        f = manifest["models"][self.fill_network]
         return FillStopController(limits, float(manifest["lambda"] if lam is None else lam), int(manifest.get("fps", FPS)),
                                   retreat_fill=float(f["retreat_fill"]), overshoot=float(f["overshoot"]),
                                   frames=int(f["consecutive_frames"]))
 
     def infer(self, models, inputs):
         out = super().infer(models, inputs)
-        (fill,) = models["fill"](inputs["target"])
+        (fill,) = models[self.fill_network](inputs[self.views[self.fill_network]])
         return {**out, "fill": float(fill[0])}
 
     def decide(self, controller, outputs):
@@ -362,19 +371,40 @@ class EhilFillStop(Ehil):
     def predict_offline(self, nets, frames, samples):
         from ehil.models.inference import predict  # torch, as above
 
-        return {"fill_pred": predict(nets["fill"][0], frames["target"], samples)}
+        net = self.fill_network
+        return {f"{net}_pred": predict(nets[net][0], frames[self.views[net]], samples)}
 
     def table3(self, d, nets):
-        top = d[d.fill >= 0.8]
-        return {"fill_mae": float((d.fill_pred - d.fill).abs().mean()),
-                "fill_mae_above_80pct": float((top.fill_pred - top.fill).abs().mean()) if len(top) else float("nan")}
+        net = self.fill_network
+        pred, top = d[f"{net}_pred"], d.fill >= 0.8
+        return {f"{net}_mae": float((pred - d.fill).abs().mean()),
+                f"{net}_mae_above_80pct": float((pred[top] - d.fill[top]).abs().mean()) if top.any() else float("nan")}
 
     def per_scene(self, g, nets):
-        top = g[g.fill >= 0.8]
-        return {"fill_mae_above_80pct": (top.fill_pred - top.fill).abs().mean() if len(top) else float("nan")}
+        net = self.fill_network
+        pred, top = g[f"{net}_pred"], g.fill >= 0.8
+        return {f"{net}_mae_above_80pct": (pred[top] - g.fill[top]).abs().mean() if top.any() else float("nan")}
 
     classifiers = {}  # the paper's F1 and F2, drawn once, as ehil's
     ordinal = ()
+
+
+
+
+class EhilFillDagger(EhilFillStop):
+    """``ehil_fill_stop`` with its fill network after one round of data aggregation (DAgger): stage
+    aggregate_fill runs ehil_fill_stop on the training scenes and keeps the target's view of every
+    state it visits, labelled with the true fill (the scale on a rig); stage train_fill_dagger trains
+    the fill network on those and the demonstrations (``ehil.evaluation.aggregate``). Issue 12: the
+    demonstrations show a target above 93 % full only under a thinning stream, the robot's frames
+    there show a full one, and the fill network read them low. The stop rule and everything else
+    are ehil_fill_stop's."""
+
+    name = "ehil_fill_dagger"
+    fill_network = "fill_dagger"
+    networks = (*Ehil.networks, "fill_dagger")
+    training_stages = (*EhilFillStop.training_stages, "aggregate_fill", "train_fill_dagger")
+    views = {"fill_dagger": "target"}
 
 
 METHODS: dict[str, Method] = {}
@@ -392,6 +422,7 @@ register(Ehil())
 register(Bc())
 register(EhilTargetView())
 register(EhilFillStop())
+register(EhilFillDagger())
 
 
 def networks_of(methods) -> list[str]:

@@ -13,7 +13,7 @@ import lightning as L
 import numpy as np
 import pandas as pd
 import torch
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import ConcatDataset, DataLoader, Dataset
 
 from ehil.data.ingest import load_frames
 from ehil.data.label import add_tilt_ahead, fill_fractions
@@ -54,7 +54,9 @@ class FrameDataset(Dataset):
 class PouringDataModule(L.LightningDataModule):
     def __init__(self, dataset_dir, labels_dir, target: str, batch_size: int = 64, num_workers: int = 0,
                  frame_stride: int = 1, augment: dict | None = None, phases=None, seed: int = 0,
-                 val_split: str = "test", horizon_frames: int = 0):
+                 val_split: str = "test", horizon_frames: int = 0, aggregated_dir=None):
+        """``aggregated_dir``: frames the controller visited in the world (``ehil.evaluation.aggregate``:
+        frames.npy and index.parquet with a ``target`` column), added to the training split whole."""
         super().__init__()
         if target not in TARGETS:
             raise ValueError(f"target {target!r} is not one of {TARGETS}")
@@ -67,6 +69,7 @@ class PouringDataModule(L.LightningDataModule):
         self.seed = int(seed)
         self.val_split = val_split
         self.horizon_frames = int(horizon_frames)
+        self.aggregated_dir = None if aggregated_dir is None else Path(aggregated_dir)
         # The shuffling order: one generator for the whole training, so a resumed run can restore it.
         self.generator = torch.Generator().manual_seed(self.seed)
 
@@ -92,9 +95,24 @@ class PouringDataModule(L.LightningDataModule):
         dtype = np.int64 if self.target in ("phase", "state") else np.float32
         return FrameDataset(frames, rows[self.target].to_numpy(dtype=dtype), augment)
 
+    def aggregated(self) -> FrameDataset:
+        """The aggregated frames with their ``target`` labels; a folder without them fails by name."""
+        index_path = self.aggregated_dir / "index.parquet"
+        index = pd.read_parquet(index_path)
+        if self.target not in index:
+            raise ValueError(f"{index_path}: no column {self.target!r} (the aggregated frames' labels)")
+        frames = load_frames(self.aggregated_dir)
+        if len(frames) != len(index) or not index["sample"].equals(pd.Series(np.arange(len(index)), name="sample")):
+            raise ValueError(f"{index_path}: its {len(index)} rows (column 'sample') do not index the "
+                             f"{len(frames)} frames of {self.aggregated_dir / 'frames.npy'} in order")
+        dtype = np.int64 if self.target in ("phase", "state") else np.float32
+        return FrameDataset(np.array(frames), index[self.target].to_numpy(dtype=dtype), self.augment)
+
     def setup(self, stage: str | None = None) -> None:
         if not hasattr(self, "train_set"):
             self.train_set = self._dataset("train", self.frame_stride, self.augment)
+            if self.aggregated_dir is not None:
+                self.train_set = ConcatDataset([self.train_set, self.aggregated()])
             self.val_set = self._dataset(self.val_split, self.frame_stride, None)
 
     def train_dataloader(self):

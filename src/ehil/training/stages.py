@@ -2,7 +2,8 @@
 the features of F2's f(.) computed once; and the BC baseline end to end. ``train_state_target``
 trains a second F2, from F1 as well, on the target's view (``data.target_view``), for the
 method ehil_target_view; ``train_fill`` the fill network on that view, from that F2's trunk, for
-the method ehil_fill_stop.
+the method ehil_fill_stop; ``train_fill_dagger`` that network again after a round of data
+aggregation (``ehil.evaluation.aggregate``'s frames), for the method ehil_fill_dagger.
 
 Each stage runs inside an MLflow run (``ehil.tracking.stage_run``); Lightning's
 MLFlowLogger writes the per-epoch metrics into that same run. Checkpoints live
@@ -21,6 +22,7 @@ from pathlib import Path
 
 import lightning as L
 import numpy as np
+import pandas as pd
 import torch
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import ModelCheckpoint
@@ -32,7 +34,7 @@ from ehil.data.ingest import check_aligned, load_frames
 from ehil.data.label import fill_fractions, retreat_fill
 from ehil.models import io
 from ehil.models.inference import embed_frames
-from ehil.tracking import tracking_uri
+from ehil.tracking import digest_files, tracking_uri
 from ehil.training.data import PouringDataModule
 from ehil.training.modules import ClassifierModule, FillModule, RegressionModule
 
@@ -62,8 +64,9 @@ def run_key(cfg, stage: str, data_hash: str) -> str:
     relevant = {k: to_dict(cfg[k]) for k in ("model", "train", "trainer", "data") if k in cfg}
     if stage not in VIEW_STAGES:  # a view only these read
         relevant.get("data", {}).pop("target_view", None)
-    if stage != "train_fill":  # the fill network's own settings
-        relevant.get("train", {}).pop("fill", None)
+    for key, readers in OWN_SETTINGS.items():  # a network's own settings: in its trainings' keys alone
+        if stage not in readers:
+            relevant.get("train", {}).pop(key, None)
     epochs = relevant["train"].pop("epochs", {}) or {}
     relevant["train"]["epochs"] = epochs.get(stage.removeprefix("train_"))  # not the other hierarchies'
     relevant["seed"] = cfg.seed
@@ -71,7 +74,9 @@ def run_key(cfg, stage: str, data_hash: str) -> str:
     return hashlib.md5(blob.encode()).hexdigest()[:12]
 
 
-VIEW_STAGES = ("train_state_target", "train_fill")  # the trainings that read the target's view
+VIEW_STAGES = ("train_state_target", "train_fill", "train_fill_dagger")  # the trainings that read the target's view
+# train.<key> -> the trainings that read it (the fill network's round of aggregation starts from it)
+OWN_SETTINGS = {"fill": ("train_fill", "train_fill_dagger"), "fill_dagger": ("train_fill_dagger",)}
 
 
 def bc_horizon_frames(cfg) -> int:
@@ -239,6 +244,41 @@ def train_fill(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run
     return net, trainer, path
 
 
+@seeded
+def train_fill_dagger(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    """The fill network after one round of data aggregation (method ehil_fill_dagger): it starts as
+    train_fill's network and trains on the demonstrations' frames and on the frames the controller
+    visited in the world (stage aggregate_fill), each labelled with its true fill. Its stop is the
+    demonstrators' (``retreat_fill``, ``overshoot`` of train_fill's document): what the operator
+    slowed down for does not change with the robot's frames."""
+    f, d = cfg.train.fill, cfg.train.fill_dagger
+    dataset = stage_dataset(cfg, "train_fill_dagger")
+    check_aligned(paths(cfg)["dataset"], dataset)
+    rollouts = Path(d.rollouts.out_dir)
+    init_path = model_path(cfg, str(d.init_from))
+    net, doc = io.load(init_path)
+    if doc.get("kind") != "fill" or not doc.get("view"):
+        raise ValueError(f"{init_path}: a {doc.get('kind')!r} network; train.fill_dagger.init_from must name a fill "
+                         f"network trained on the target's view (fill)")
+    net.train()  # io.load gives it in eval mode, and Lightning keeps the mode it finds (batch norm's statistics)
+    t = cfg.train
+    data = PouringDataModule(dataset, paths(cfg)["labels"], "fill", t.batch_size, t.num_workers, int(f.frame_stride),
+                             to_dict(t.augment), None, int(cfg.seed), aggregated_dir=rollouts)
+    module = FillModule(net, float(d.lr), float(t.weight_decay), str(t.lr_schedule), float(f.top_fill),
+                        float(f.top_weight))
+    # The rollouts are part of what it read: new ones (another fill network's) start a new run.
+    read = f"{data_hash}+{digest_files([rollouts / 'index.parquet', rollouts / 'frames.npy'])}"
+    trainer = fit(cfg, "train_fill_dagger", module, data, t.epochs.fill_dagger, read, run_id, fast_dev_run)
+    index = pd.read_parquet(rollouts / "index.parquet", columns=["trial_id", "fill"])
+    keep = ("view", "retreat_fill", "overshoot", "consecutive_frames")
+    path = save_model(model_path(cfg, "fill_dagger"), net, "fill", cfg, **{k: doc[k] for k in keep},
+                      initialised_from=str(d.init_from), aggregated={
+                          "rounds": 1, "rollouts": int(index.trial_id.nunique()), "frames": int(len(index)),
+                          "frames_above_top": int((index.fill >= float(f.top_fill)).sum()),
+                          "method": str(d.rollouts.method)})
+    return net, trainer, path
+
+
 def action_features(cfg, state_net, split: str, stride: int):
     """(features, omega) for one split: frames of the action phases, through the frozen f(.)."""
     dm = datamodule(cfg, "omega", phases=list(cfg.train.action_phases), augment=False)
@@ -279,4 +319,4 @@ def train_bc(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: 
 
 
 STAGES = {"train_phase": train_phase, "train_state": train_state, "train_action": train_action, "train_bc": train_bc,
-          "train_state_target": train_state_target, "train_fill": train_fill}
+          "train_state_target": train_state_target, "train_fill": train_fill, "train_fill_dagger": train_fill_dagger}

@@ -1,0 +1,131 @@
+"""Data aggregation (DAgger, Ross et al. 2011) for the fill network: run the learner's own
+controller in the world on the training scenes, keep the target's view of the states it visits,
+each labelled with the target's true fill V / V_all (on a rig: the scale under the target, as the
+demonstrations' ``gt_target_ml``), and train on them beside the demonstrations.
+
+Why (issue 12): the demonstrators began to slow down at about 93 % full, so the demonstrations
+show a target above that only under a thinning stream and a cup tilting back. The robot pours on
+at full stream there until its stop fires: frames no demonstration holds, on which the fill
+network was never trained. Aggregation puts exactly those frames, with their true fill, into the
+training set. The label needs no expert: the scale reads the fill whoever pours.
+
+    <out_dir>/frames.npy      uint8 (n, h, w, 3) RGB: the view as the runtime reads it (crop, resize)
+    <out_dir>/index.parquet   one row per kept frame: sample, trial, scene, seed, frame, step, t,
+                              phase, state, fill (the label) and fill_reading (what the network read)
+
+The world's ground truth is read after each step for the label only; the controller that pours
+reads the frames alone, as in every evaluation.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from ehil.evaluation import online
+from ehil.rollout.trial import Trial, run_trial
+from ehil.vocabulary import crop_view, on_stride
+
+SUITE = "aggregate"
+
+
+def plan_rollouts(scenes, trials_per_scene: int, seed: int, seed_offset: int, method: str) -> list[Trial]:
+    """The rollouts of one round: ``trials_per_scene`` pours per scene, each with its own world seed
+    ``seed + 100 scene + seed_offset + i`` (the suites use offsets below 100, so no rollout shares
+    a trial with an evaluation)."""
+    if int(seed_offset) < 100:
+        raise ValueError(f"seed_offset {seed_offset}: offsets below 100 are the evaluation suites' world seeds")
+    return [Trial(SUITE, "round1", int(s), int(seed) + 100 * int(s) + int(seed_offset) + i, method)
+            for s in scenes for i in range(int(trials_per_scene))]
+
+
+def kept_frames(fill: np.ndarray, keep_stride: int, keep_above: float) -> np.ndarray:
+    """Which frames of a rollout (0, 1, ... as a recording's) are kept: every ``keep_stride``-th
+    (neighbouring frames are nearly the same picture) and every one with the target at least
+    ``keep_above`` full (where the stop is decided)."""
+    return on_stride(np.arange(len(fill)), keep_stride) | (fill >= float(keep_above))
+
+
+def _collect_one(args):
+    """One rollout in a worker of ``online.run_trials``: its record, and the kept steps' rows with
+    the view the fill network read (column ``view``, uint8 RGB)."""
+    trial, _ = args
+    w = online._WORKER
+    rt = w["runtimes"][trial.method]
+    x = w["extra"]
+    res = run_trial(rt, trial, w["physics"], w["resolution"], keep_frames=True)
+    tr = res.trace
+    fill = (tr.true_target_ml / res.record["capacity_ml"]).to_numpy()
+    keep = kept_frames(fill, x["keep_stride"], x["keep_above"])
+    view = rt.views[x["view"]]
+    width, height = view["resize"]
+    crops = [cv2.cvtColor(cv2.resize(crop_view(f, view["box"]), (width, height), interpolation=cv2.INTER_AREA),
+                          cv2.COLOR_BGR2RGB) for f, k in zip(res.frames, keep) if k]  # as ingest reads a view
+    rows = tr.loc[keep, ["trial_id", "step", "t", "phase", "state", "fill_reading"]].assign(
+        scene=trial.scene, seed=trial.seed, frame=np.flatnonzero(keep), fill=fill[keep])
+    rows["view"] = crops
+    return res.record, rows
+
+
+def collect(bundle_dir, trials: list[Trial], out_dir, view: str, keep_stride: int, keep_above: float,
+            physics=None, resolution=None, workers: int = 2, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Run the rollouts with the bundle's methods and write the kept views and their labels under
+    ``out_dir`` (see the module's doc). Returns the rollouts' records and the index."""
+    extra = {"view": view, "keep_stride": int(keep_stride), "keep_above": float(keep_above)}
+    kwargs = {} if resolution is None else {"resolution": resolution}
+    records, rows = online.run_trials(bundle_dir, trials, physics, workers=workers, progress=progress,
+                                      job=_collect_one, worker_extra=extra, **kwargs)
+    if not len(rows):
+        raise ValueError(f"{out_dir}: the {len(trials)} rollouts kept no frame")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    frames = np.stack(rows.pop("view").to_list())
+    np.save(out / "frames.npy", frames)
+    rows.insert(0, "sample", np.arange(len(rows)))
+    rows = rows.astype({"fill": np.float32, "fill_reading": np.float32})
+    rows.to_parquet(out / "index.parquet", index=False)
+    return records, rows
+
+
+def summarise(records: pd.DataFrame, index: pd.DataFrame, top: float) -> dict:
+    """What a round collected: its rollouts' success, the frames kept, and how far the network's
+    readings were from the labels on the frames at least ``top`` full (points of the capacity)."""
+    hi = index[index.fill >= top]
+    err = 100 * (hi.fill_reading - hi.fill)
+    return {"rollouts": online.rate(records), "frames": int(len(index)), "frames_above_top": int(len(hi)),
+            "top_fill": float(top), "failures": online.failure_counts(records),
+            "reading_bias_pts_above_top": float(err.mean()) if len(hi) else float("nan"),
+            "reading_mae_pts_above_top": float(err.abs().mean()) if len(hi) else float("nan")}
+
+
+def aggregate_round(cfg, models_dir, labels_dir, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
+    """One round (``train.fill_dagger.rollouts``): a bundle of the rollouts' method exported from
+    ``models_dir`` by the `export` stage's code (with the tuned lambda), its rollouts on the
+    configured scenes, the kept views written to ``out_dir``. Returns records, index and summary."""
+    import tempfile
+
+    from ehil.config import to_dict
+    from ehil.deploy.export import write_bundle
+    from ehil.evaluation.lambda_tuning import read_tuned_lambda
+    from ehil.policy.constraints import limits_from_labels
+    from ehil.policy.methods import get_method
+    from ehil.sim.world import PhysicsConfig
+
+    r = cfg.train.fill_dagger.rollouts
+    method = get_method(str(r.method))
+    views = set(method.views.values())
+    if len(views) != 1:
+        raise ValueError(f"train.fill_dagger.rollouts.method: {method.name!r} reads views {sorted(views)}, expected one "
+                         f"(the fill network's)")
+    trials = plan_rollouts(r.scenes, int(r.trials_per_scene), int(cfg.seed), int(r.seed_offset), method.name)
+    limits = limits_from_labels(labels_dir, cfg.deploy.alpha_quantile)
+    with tempfile.TemporaryDirectory() as tmp:
+        write_bundle(tmp, models_dir, limits, read_tuned_lambda(models_dir), cfg.data.ingest.resolution,
+                     int(cfg.data.ingest.fps), methods=(method.name,))
+        records, index = collect(tmp, trials, r.out_dir, views.pop(), int(r.keep_stride), float(r.keep_above),
+                                 PhysicsConfig(**to_dict(cfg.world.physics)), cfg.world.resolution,
+                                 int(cfg.evaluate.workers), progress)
+    return records, index, {"method": method.name, **summarise(records, index, float(cfg.train.fill.top_fill))}
