@@ -271,6 +271,30 @@ def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
     assert sorted(r.info.run_name for r in hierarchies) == ["train_action", "train_phase", "train_state"]
 
 
+def test_a_sweep_job_of_ehil_fill_dagger_runs_its_round_of_aggregation(repro):
+    """A job's method whose networks need a step that is not a training (aggregate_fill) runs it in
+    order, in the job's own folders, as a child run beside the trainings."""
+    from mlflow.tracking import MlflowClient
+
+    proj, env, run, _ = repro
+    pipelines_rollouts = (proj / "data/fill_rollouts/index.parquet").stat().st_mtime_ns
+    res = run(sys.executable, "pipelines/experiment.py", "method=ehil_fill_dagger", "profile=smoke",
+              "trainer.enable_progress_bar=false", "hydra.run.dir=outputs/fill_dagger_job")
+    assert res.returncode == 0, res.stderr[-3000:]
+    client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
+    exp = client.get_experiment_by_name("ehil")
+    job = client.search_runs([exp.experiment_id], "tags.method = 'ehil_fill_dagger' and tags.`ehil.kind` = 'experiment'")
+    assert len(job) == 1 and "success.overall.rate" in job[0].data.metrics
+    steps = {r.info.run_name: r for r in client.search_runs(
+        [exp.experiment_id], f"tags.`mlflow.parentRunId` = '{job[0].info.run_id}'")}
+    assert set(steps) == {"train_phase", "train_state", "train_action", "train_state_target", "train_fill",
+                          "aggregate_fill", "train_fill_dagger"}
+    assert steps["aggregate_fill"].data.metrics["frames"] > 0
+    job_dir = proj / "outputs/fill_dagger_job"
+    assert (job_dir / "fill_rollouts/index.parquet").is_file() and (job_dir / "models/fill_dagger/model.pt").is_file()
+    assert (proj / "data/fill_rollouts/index.parquet").stat().st_mtime_ns == pipelines_rollouts  # the pipeline's, untouched
+
+
 def test_compare_notebook_reads_the_sweep_runs(repro, monkeypatch):
     import nbformat
     from nbclient import NotebookClient
