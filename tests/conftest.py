@@ -97,6 +97,30 @@ def write_view_bundle(root, model_cfg: dict, n_states: int, box, methods, seed: 
     return root
 
 
+def view_training_cfg(recorded, dataset, smoke_cfg, tmp, box, train: dict | None = None):
+    """The smoke config over the recorded episodes with their target's view ingested at 36x25
+    (``box``) and labelled under ``tmp``, scene 18 as the test split (one pour per scene leaves no
+    test episode otherwise); ``train``: more of the config's ``train`` block."""
+    import pandas as pd
+    from omegaconf import OmegaConf
+
+    from ehil.data.ingest import ingest
+    from ehil.data.label import label_dataset
+
+    tmp = Path(tmp)
+    view_dir = tmp / "dataset_target_view"
+    ingest(recorded[0], view_dir, (36, 25), workers=1, progress=False, box=box)
+    label_dataset(dataset, tmp / "labelled", 8, [1, 3, 9, 18], 0.25)
+    labels = pd.read_parquet(tmp / "labelled" / "labels.parquet")
+    labels.loc[labels.scene == 18, "split"] = "test"
+    labels.to_parquet(tmp / "labelled" / "labels.parquet")
+    return OmegaConf.merge(smoke_cfg, {
+        "data": {"ingest": {"out_dir": str(dataset)}, "label": {"out_dir": str(tmp / "labelled")},
+                 "target_view": {"out_dir": str(view_dir), "box": list(box), "resolution": [36, 25]}},
+        "train": {"out_dir": str(tmp / "models"), "checkpoints_dir": str(tmp / "checkpoints"), **(train or {})},
+        "trainer": {"enable_progress_bar": False}})
+
+
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync",
                   "--autoplay-policy=no-user-gesture-required", "--window-size=1600,1000")

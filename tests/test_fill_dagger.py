@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from conftest import write_view_bundle
+from conftest import view_training_cfg, write_view_bundle
 from omegaconf import OmegaConf
 
 from ehil.deploy.bundle import BundleError, load_bundle, manifest_digest
@@ -82,22 +82,9 @@ def write_rollouts(folder, n, fill=0.9, columns=("sample", "trial_id", "fill")):
 # --- training -------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def view_cfg(recorded, dataset, smoke_cfg, tmp_path_factory):
-    from ehil.data.ingest import ingest
-    from ehil.data.label import label_dataset
-
     tmp = tmp_path_factory.mktemp("dagger_training")
-    view_dir = tmp / "dataset_target_view"
-    ingest(recorded[0], view_dir, (36, 25), workers=1, progress=False, box=BOX)
-    label_dataset(dataset, tmp / "labelled", N, [1, 3, 9, 18], 0.25)
-    labels = pd.read_parquet(tmp / "labelled" / "labels.parquet")
-    labels.loc[labels.scene == 18, "split"] = "test"  # one pour per scene leaves no test episode otherwise
-    labels.to_parquet(tmp / "labelled" / "labels.parquet")
-    return OmegaConf.merge(smoke_cfg, {
-        "data": {"ingest": {"out_dir": str(dataset)}, "label": {"out_dir": str(tmp / "labelled")},
-                 "target_view": {"out_dir": str(view_dir), "box": BOX, "resolution": [36, 25]}},
-        "train": {"out_dir": str(tmp / "models"), "checkpoints_dir": str(tmp / "checkpoints"),
-                  "fill_dagger": {"rollouts": {"out_dir": str(write_rollouts(tmp / "rollouts", 7))}}},
-        "trainer": {"enable_progress_bar": False}})
+    return view_training_cfg(recorded, dataset, smoke_cfg, tmp, BOX,
+                             {"fill_dagger": {"rollouts": {"out_dir": str(write_rollouts(tmp / "rollouts", 7))}}})
 
 
 def test_the_aggregated_frames_join_the_training_split_only(view_cfg, tmp_path):

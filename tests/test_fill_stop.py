@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from conftest import STATS
+from conftest import STATS, view_training_cfg
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -219,22 +219,10 @@ def test_train_fill_starts_from_the_target_view_f2_and_records_where_operators_s
                                                                                      tmp_path):
     from omegaconf import OmegaConf
 
-    from ehil.data.ingest import ingest
-    from ehil.data.label import label_dataset
     from ehil.models import io
     from ehil.training import stages
 
-    view_dir = tmp_path / "dataset_target_view"
-    ingest(recorded[0], view_dir, (36, 25), workers=1, progress=False, box=BOX)
-    label_dataset(dataset, tmp_path / "labelled", N, [1, 3, 9, 18], 0.25)
-    labels = pd.read_parquet(tmp_path / "labelled" / "labels.parquet")
-    labels.loc[labels.scene == 18, "split"] = "test"  # one pour per scene leaves no test episode otherwise
-    labels.to_parquet(tmp_path / "labelled" / "labels.parquet")
-    cfg = OmegaConf.merge(smoke_cfg, {
-        "data": {"ingest": {"out_dir": str(dataset)}, "label": {"out_dir": str(tmp_path / "labelled")},
-                 "target_view": {"out_dir": str(view_dir), "box": BOX, "resolution": [36, 25]}},
-        "train": {"out_dir": str(tmp_path / "models"), "checkpoints_dir": str(tmp_path / "checkpoints")},
-        "trainer": {"enable_progress_bar": False}})
+    cfg = view_training_cfg(recorded, dataset, smoke_cfg, tmp_path, BOX)
     with pytest.raises(FileNotFoundError, match="state_target/model.pt"):
         stages.train_fill(cfg, fast_dev_run=True)  # it starts from the target-view F2
     stages.train_phase(cfg, fast_dev_run=True)
