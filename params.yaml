@@ -171,6 +171,8 @@ train:
     top_fill: 0.8
     top_weight: 4.0
     consecutive_frames: 2
+    augment:
+      permute_channels: 0.5
   fill_dagger:
     init_from: fill
     lr: 0.0001

@@ -308,7 +308,12 @@ def test_compare_notebook_reads_the_sweep_runs(repro, monkeypatch):
     monkeypatch.setenv("MLFLOW_TRACKING_URI", env["MLFLOW_TRACKING_URI"])  # the kernel inherits it
     NotebookClient(nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(proj)}}).execute()
     text = "".join(o.get("text", "") for cell in nb.cells for o in cell.get("outputs", []))
-    assert "2 experiment runs: " in text and "ehil: 1" in text and "bc: 1" in text
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
+    jobs = client.search_runs([client.get_experiment_by_name("ehil").experiment_id], "tags.`ehil.kind` = 'experiment'")
+    # every job of the experiment, whichever sweeps ran before (a single ehil_fill_dagger job may be among them)
+    assert f"{len(jobs)} experiment runs: " in text and "ehil: 1" in text and "bc: 1" in text
     assert any("image/png" in o.get("data", {}) for cell in nb.cells for o in cell.get("outputs", []))
 
 

@@ -105,3 +105,35 @@ def test_training_is_reproducible_for_a_seed(train_cfg):
         net, _, _ = stages.train_phase(cfg)
         runs.append({k: v.clone() for k, v in net.state_dict().items()})
     assert all(torch.equal(runs[0][k], runs[1][k]) for k in runs[0])
+
+
+def test_the_fill_networks_channel_order_augmentation_permutes_colours_and_leaves_other_trainings_draws(train_cfg):
+    import numpy as np
+
+    from ehil.training.data import FrameDataset
+
+    rng = np.random.default_rng(0)
+    frames = rng.integers(0, 256, (32, 8, 8, 3), dtype=np.uint8)
+    targets = np.zeros(32, np.float32)
+    plain = {"brightness": 0.0, "contrast": 0.0}
+    # Always permuted, no other change: each frame's channels are its own, in some order, and not always in order.
+    permuted = FrameDataset(frames, targets, {**plain, "permute_channels": 1.0})
+    reference = FrameDataset(frames, targets, plain)
+    orders = set()
+    torch.manual_seed(0)
+    for i in range(len(frames)):
+        x, ref = permuted[i][0], reference[i][0]
+        match = [next(j for j in range(3) if torch.allclose(x[c], ref[j])) for c in range(3)]
+        assert sorted(match) == [0, 1, 2]
+        orders.add(tuple(match))
+    assert len(orders) > 1
+    # Unset, it draws nothing: the same augmentation stream as before the setting existed.
+    a = {"brightness": 0.2, "contrast": 0.2, "color": 0.1, "shift_px": 2}
+    torch.manual_seed(1)
+    without = torch.stack([FrameDataset(frames, targets, a)[i][0] for i in range(8)])
+    torch.manual_seed(1)
+    zero = torch.stack([FrameDataset(frames, targets, {**a, "permute_channels": 0.0})[i][0] for i in range(8)])
+    assert torch.equal(without, zero)
+    # train_fill and train_fill_dagger read it on top of every training's augmentation; the others do not.
+    assert stages.fill_augment(train_cfg)["permute_channels"] == train_cfg.train.fill.augment.permute_channels
+    assert "permute_channels" not in train_cfg.train.augment

@@ -29,6 +29,11 @@ fill:  # stage train_fill: the fill network of method ehil_fill_stop (V / V_all 
   top_fill: 0.8  # frames at least this full ...
   top_weight: 4.0  # ... weigh this much more in the loss: the stop is decided there
   consecutive_frames: 2  # the stop needs the fill read on this many frames in a row (one bad frame does not stop)
+  augment:  # on top of train.augment, for the fill network alone
+    # The unseen scenes pair containers and drinks in colours no demonstration paired (Table II: a
+    # pink bowl with green tea, a white cone); in half the training frames the colour channels come
+    # in a random order, so the network meets other pairings of the same shapes and fills.
+    permute_channels: 0.5
 fill_dagger:  # stages aggregate_fill and train_fill_dagger: a round of data aggregation (DAgger) for the fill network
   init_from: fill  # it starts as train_fill's network ...
   lr: 1.0e-4  # ... so a third of train_fill's rate: it adapts a trained network, on the same demonstrations

@@ -37,6 +37,10 @@ class FrameDataset(Dataset):
     def __getitem__(self, i):
         x = self.frames[i].permute(2, 0, 1).float() / PIXEL_MAX
         a = self.augment
+        if a.get("permute_channels", 0) and float(torch.rand(())) < a["permute_channels"]:
+            # The scene's colours in another order: the same shapes and fills, another pairing of
+            # container and drink colours (drawn only where set, so other trainings' draws are as before).
+            x = x[torch.randperm(3)]
         if a:  # torch's global generator: seeded by Lightning's seed_everything
             b = 1.0 + (float(torch.rand(())) * 2 - 1) * a.get("brightness", 0.0)
             c = 1.0 + (float(torch.rand(())) * 2 - 1) * a.get("contrast", 0.0)

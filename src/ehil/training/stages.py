@@ -214,6 +214,11 @@ def stage_dataset(cfg, stage: str) -> Path:
     return Path(cfg.data.target_view.out_dir) if stage in VIEW_STAGES else paths(cfg)["dataset"]
 
 
+def fill_augment(cfg) -> dict:
+    """The fill network's augmentation: every training's (``train.augment``) and its own (``train.fill.augment``)."""
+    return {**to_dict(cfg.train.augment), **to_dict(cfg.train.fill.get("augment") or {})}
+
+
 @seeded
 def train_fill(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
     """The fill network of method ehil_fill_stop: V / V_all of the target from its view, the trunk
@@ -233,7 +238,7 @@ def train_fill(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run
     net.trunk.load_state_dict(init.trunk.state_dict())
     t = cfg.train
     data = PouringDataModule(dataset, paths(cfg)["labels"], "fill", t.batch_size, t.num_workers, int(f.frame_stride),
-                             to_dict(t.augment), None, int(cfg.seed))
+                             fill_augment(cfg), None, int(cfg.seed))
     module = FillModule(net, float(f.lr), float(t.weight_decay), str(t.lr_schedule), float(f.top_fill),
                         float(f.top_weight))
     trainer = fit(cfg, "train_fill", module, data, t.epochs.fill, data_hash, run_id, fast_dev_run)
@@ -263,7 +268,7 @@ def train_fill_dagger(cfg, data_hash: str = "", run_id: str | None = None, fast_
     net.train()  # io.load gives it in eval mode, and Lightning keeps the mode it finds (batch norm's statistics)
     t = cfg.train
     data = PouringDataModule(dataset, paths(cfg)["labels"], "fill", t.batch_size, t.num_workers, int(f.frame_stride),
-                             to_dict(t.augment), None, int(cfg.seed), aggregated_dir=rollouts)
+                             fill_augment(cfg), None, int(cfg.seed), aggregated_dir=rollouts)
     module = FillModule(net, float(d.lr), float(t.weight_decay), str(t.lr_schedule), float(f.top_fill),
                         float(f.top_weight))
     # The rollouts are part of what it read: new ones (another fill network's) start a new run.
