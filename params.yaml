@@ -243,6 +243,8 @@ deploy:
   - ehil_target_view
   - ehil_fill_stop
   - ehil_fill_dagger
+  - ehil_fill_paced
+  - ehil_fill_stall
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online

@@ -8,6 +8,7 @@ bundle_dir: bundle
 # The methods the bundle ships; evaluate_online runs each of them on the same trials (what is evaluated is
 # what is shipped). ehil and bc are the paper's; ehil_target_view is EHIL with F2 on the target's view;
 # ehil_fill_stop is EHIL with a stop read from the target's fill; ehil_fill_dagger the same stop with the fill
-# network after a round of data aggregation.
-methods: [ehil, bc, ehil_target_view, ehil_fill_stop, ehil_fill_dagger]
+# network after a round of data aggregation; ehil_fill_paced ehil_fill_dagger with its pouring paced by the fill;
+# ehil_fill_stall ehil_fill_paced with a stop when the fill read stops rising.
+methods: [ehil, bc, ehil_target_view, ehil_fill_stop, ehil_fill_dagger, ehil_fill_paced, ehil_fill_stall]
 registered_model: ehil-pouring  # MLflow model registry name

@@ -284,7 +284,8 @@ def plot_success(records: pd.DataFrame, out: Path) -> Path:
     table = summary_table(records)
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6), gridspec_kw={"width_ratios": [1, 2, 1.4]})
     colors = {"ehil": "#1f77b4", "bc": "#d62728", "ehil_target_view": "#2ca02c", "ehil_fill_stop": "#9467bd",
-              "ehil_fill_dagger": "#8c564b"}
+              "ehil_fill_dagger": "#8c564b", "ehil_fill_paced": "#e377c2",
+              "ehil_fill_stall": "#17becf"}
     for ax, suites in zip(axes, (["success"], ["adaptability", "manipulability"], ["lambda"])):
         t = table[table.suite.isin(suites)]
         labels = list(dict.fromkeys(str(c) for c in t.case))

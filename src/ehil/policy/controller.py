@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ehil.policy.constraints import SafetyLimits, clamp, nearest_to_zero
-from ehil.policy.transition import desired_states, determine, goal_state
+from ehil.policy.transition import desired_states, determine, goal_state, sanitize_probabilities
 from ehil.vocabulary import FPS, N_PHASES
 
 
@@ -256,4 +256,80 @@ class FillStopController(EhilController):
         d.fill = fill
         if why:
             d.rules.insert(0, why)
+        return d
+
+
+class FillPacedController(FillStopController):
+    """``FillStopController`` whose pouring is paced by the fill reading, not by F2's state or
+    F1's early "slowing down". Before the stop (phase approaching or pouring, the reading usable):
+    - the state B(.) sees is the fill's, s = 1 + floor(fill N), below N (the stop decides N), one-hot,
+      so B(.) still never goes backwards and a goal below full is reached as the paper's EHIL reaches
+      it (s >= s_goal: omega = M(F3, N));
+    - F1 cannot move on to slowing down or leaving while the reading is below
+      ``stop_fill - margin``: its probabilities of those are set to 0 before B(.).
+    With ``stall_frames`` > 0, one more way into slowing down (the stall stop): while pouring, once
+    the reading has risen by ``stall_after`` in this pour and is at least ``stall_above``, a mean of
+    the last ``stall_frames`` readings less than ``stall_rise`` above the mean of the
+    ``stall_frames`` before says the level stopped rising: the target is overflowing (or the
+    stream misses it), and the phase becomes slowing down.
+    Not the paper's: issue 12's diagnosis found F1 and F2 read a target that is not empty at the
+    start as full (the demonstrations show drink in the target only at their end), so the robot
+    never poured (Table IV, C1), and F1 slowed down early on seen scenes (underfills); and that
+    the fill network reads a brim-full small bowl a few points low, so the fill stop can come after
+    the brim. A frame the fill network cannot read leaves F1 and F2 as the paper's EHIL has them."""
+
+    method = "ehil_fill_paced"
+
+    def __init__(self, limits: SafetyLimits, lam: float, fps: int = FPS, s_goal: int | None = None,
+                 retreat_fill: float = 0.93, overshoot: float = 0.03, frames: int = 2, margin: float = 0.05,
+                 stall_frames: int = 0, stall_rise: float = 0.01, stall_after: float = 0.05,
+                 stall_above: float = 0.5):
+        if not 0.0 <= margin < 1.0:
+            raise ValueError(f"margin {margin} must lie in [0, 1): a fraction of the capacity below the stop")
+        fractions = 0.0 < stall_rise < 1.0 and 0.0 <= stall_after < 1.0 and 0.0 <= stall_above < 1.0
+        if int(stall_frames) < 0 or not fractions:
+            raise ValueError(f"stall_frames {stall_frames} must be >= 0 (0: no stall stop), and stall_rise "
+                             f"{stall_rise}, stall_after {stall_after}, stall_above {stall_above} fractions of the "
+                             f"capacity in [0, 1)")
+        self.margin = float(margin)
+        self.stall_frames, self.stall_rise = int(stall_frames), float(stall_rise)
+        self.stall_after, self.stall_above = float(stall_after), float(stall_above)
+        super().__init__(limits, lam, fps, s_goal, retreat_fill, overshoot, frames)
+
+    def reset(self, theta0: float = 0.0, s_goal: int | None = None, goal_ml: float | None = None,
+              capacity_ml: float | None = None, lam: float | None = None) -> None:
+        super().reset(theta0, s_goal=s_goal, goal_ml=goal_ml, capacity_ml=capacity_ml, lam=lam)
+        self.pour_readings: list[float] = []  # the usable readings while pouring, for the stall stop
+
+    def _stalled(self) -> bool:
+        k, r = self.stall_frames, self.pour_readings
+        if not k or len(r) <= 2 * k or r[-1] < self.stall_above:
+            return False
+        last, before, first = np.mean(r[-k:]), np.mean(r[-2 * k:-k]), np.mean(r[:k])
+        return bool(last - first >= self.stall_after and last - before < self.stall_rise)
+
+    def decide(self, phase_probs, state_probs, omega_model: float, fill: float | None = None) -> Decision:
+        f = float("nan") if fill is None else float(fill)
+        raw = _as_list(phase_probs), _as_list(state_probs)  # the trace keeps what F1 and F2 said
+        rules = []
+        if self.phase == 1 and math.isfinite(f):
+            self.pour_readings.append(f)
+            if self._stalled():
+                self.phase = 2  # B(.) below starts from slowing down, as the fill stop's
+                k, r = self.stall_frames, self.pour_readings
+                rules.append(f"stall: the fill read rose {np.mean(r[-k:]) - np.mean(r[-2 * k:-k]):+.3f} < "
+                             f"{self.stall_rise} over {k} frames: pouring -> slowing down")
+        if self.phase in (0, 1) and math.isfinite(f):
+            p = sanitize_probabilities(phase_probs)
+            if p is not None and len(p) == N_PHASES and f < self.stop_fill - self.margin:
+                p[2:] = 0.0
+                phase_probs = p
+                rules.append(f"fill {f:.3f} < {self.stop_fill - self.margin:.3f}: "
+                             f"F1's slowing down and leaving held back")
+            s = int(min(1 + math.floor(clamp(f, 0.0, 1.0) * self.n), self.n - 1))
+            state_probs = np.eye(self.n + 2)[s]
+            rules.append(f"state read from the fill: s = {s}")
+        d = super().decide(phase_probs, state_probs, omega_model, f)
+        d.phase_probs, d.state_probs = raw
+        d.rules[0:0] = rules
         return d

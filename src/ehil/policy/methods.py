@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from ehil.policy.constraints import SafetyLimits
-from ehil.policy.controller import BcController, Decision, EhilController, FillStopController
+from ehil.policy.controller import BcController, Decision, EhilController, FillPacedController, FillStopController
 from ehil.vocabulary import FPS, PHASE_NAMES, model_path
 
 if TYPE_CHECKING:
@@ -344,11 +344,15 @@ class EhilFillStop(Ehil):
                             f"{f['retreat_fill']!r}")
         return problems
 
+    controller_class = FillStopController
+    controller_settings: dict = {}  # a variant's own settings of its controller_class
+
     def controller(self, limits, manifest, lam=None):
         f = manifest["models"][self.fill_network]
-        return FillStopController(limits, float(manifest["lambda"] if lam is None else lam), int(manifest.get("fps", FPS)),
-                                  retreat_fill=float(f["retreat_fill"]), overshoot=float(f["overshoot"]),
-                                  frames=int(f["consecutive_frames"]))
+        return self.controller_class(limits, float(manifest["lambda"] if lam is None else lam),
+                                     int(manifest.get("fps", FPS)), retreat_fill=float(f["retreat_fill"]),
+                                     overshoot=float(f["overshoot"]), frames=int(f["consecutive_frames"]),
+                                     **self.controller_settings)
 
     def infer(self, models, inputs):
         out = super().infer(models, inputs)
@@ -407,6 +411,43 @@ class EhilFillDagger(EhilFillStop):
     views = {"fill_dagger": "target"}
 
 
+class EhilFillPaced(EhilFillDagger):
+    """``ehil_fill_dagger`` whose pouring is paced by the fill reading (``FillPacedController``):
+    before the stop, the state is the fill's (s = 1 + floor(fill N)) instead of F2's, and F1 may
+    move on to slowing down or leaving only within ``margin`` of the stop. Issue 12: F1 and F2 read
+    a target that is not empty at the start as the end of a pour (the demonstrations all start
+    empty), so the robot never poured (Table IV's C1, C3), and F1 slowed down early on seen scenes
+    (underfills). F3 on F2's f(.), B(.) with the same lambda, M(.) and the stop are ehil_fill_dagger's."""
+
+    name = "ehil_fill_paced"
+    controller_class = FillPacedController
+    # 5 points of the capacity: over twice the dagger fill network's mean closed-loop error on the
+    # seen scenes near the stop (1.9 points, breakdowns/diagnose.json fill_reading), chosen before
+    # any trial of this method ran.
+    controller_settings = {"margin": 0.05}
+
+
+class EhilFillStall(EhilFillPaced):
+    """``ehil_fill_paced`` with the stall stop of ``FillPacedController``: while pouring, a fill
+    reading that stopped rising moves the phase to slowing down. Issue 12: in the small bowls the
+    fill network reads a brim-full target a few points low, so the fill stop (0.93 read) can come
+    after the brim, and the drink runs over while the robot keeps pouring; the level no longer
+    rising says so whatever the reading's bias."""
+
+    name = "ehil_fill_stall"
+    controller_settings = {
+        **EhilFillPaced.controller_settings,
+        "stall_frames": 12,  # 0.48 s at 25 Hz: two means of 12 readings each, the reading's frame noise averaged out
+        # A quarter of the slowest rise over 12 frames in any training demonstration's pour above half
+        # full: 0.042 of the capacity (the 249 training episodes' labels, 20,888 windows; none slower).
+        "stall_rise": 0.01,
+        "stall_above": 0.5,  # where that rise was measured
+        # The reading must first have risen this much in the pour (the stream has arrived): without it,
+        # the first exploratory run stopped the pours into a half-full target as they began (Table IV, C1).
+        "stall_after": 0.05,
+    }
+
+
 METHODS: dict[str, Method] = {}
 
 
@@ -423,6 +464,8 @@ register(Bc())
 register(EhilTargetView())
 register(EhilFillStop())
 register(EhilFillDagger())
+register(EhilFillPaced())
+register(EhilFillStall())
 
 
 def networks_of(methods) -> list[str]:

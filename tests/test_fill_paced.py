@@ -1,0 +1,164 @@
+"""EHIL paced by the fill (method ehil_fill_paced, issue 12): before the stop, the state is the fill
+reading's and F1 cannot slow down early; without a usable reading it decides as ehil_fill_stop."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import STATS
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ehil.policy.constraints import SafetyLimits
+from ehil.policy.controller import FillPacedController, FillStopController
+
+N = 8
+LEAVING_FULL = ([0.05, 0.0, 0.05, 0.9], [0.0] * (N + 1) + [1.0])  # what F1 and F2 say of a target not empty at the start
+POURING = ([0.0, 1.0, 0.0, 0.0], [0.0, 1.0] + [0.0] * N)
+
+
+def limits():
+    return SafetyLimits.from_stats(STATS)
+
+
+def paced(**kw):
+    return FillPacedController(limits(), 0.2, **{"retreat_fill": 0.93, "overshoot": 0.03, "frames": 2, "margin": 0.05, **kw})
+
+
+def test_a_target_not_empty_at_the_start_is_poured_from_its_fill_state():
+    """Table IV's C1: F1 and F2 read drink in the target as the end of a pour; the stop variant
+    slows down at once, the paced one pours from the state its fill reading says."""
+    stop = FillStopController(limits(), 0.2, retreat_fill=0.93, overshoot=0.03, frames=2)
+    ctl = paced()
+    for c in (stop, ctl):
+        c.reset()
+    slowing_then = [[0.0, 0.3, 0.65, 0.05], LEAVING_FULL[1]]  # F1 past approaching: slowing down (C1's traces)
+    for _ in range(3):
+        a, b = stop.decide(*slowing_then, 0.3, 0.56), ctl.decide(*slowing_then, 0.3, 0.56)
+    assert (a.phase, a.state) == (2, N)  # the stop variant slows down before it poured
+    assert (b.phase, b.state) == (1, 5)  # 1 + floor(0.56 * 8)
+    assert "state read from the fill: s = 5" in b.rules
+    b = ctl.decide(*LEAVING_FULL, 0.3, 0.6)
+    assert b.phase == 1 and any("held back" in r for r in b.rules)  # F1's leaving: not below the stop
+    assert b.phase_probs == LEAVING_FULL[0] and b.state_probs == LEAVING_FULL[1]  # the trace keeps what F1 and F2 said
+    lo, hi = limits().omega_range(5)
+    assert lo <= b.omega <= hi  # the fill state's omega range
+
+
+def test_near_the_stop_f1_may_slow_down_and_at_the_stop_the_fill_decides():
+    ctl = paced()
+    ctl.reset()
+    ctl.decide(*POURING, 0.3, 0.3)
+    d = ctl.decide([0.0, 0.2, 0.8, 0.0], POURING[1], 0.3, 0.80)
+    assert (d.phase, d.state) == (1, 7)  # 0.80 < 0.93 - 0.05: held back; the state follows the fill
+    d = ctl.decide([0.0, 0.2, 0.8, 0.0], POURING[1], 0.3, 0.89)
+    assert (d.phase, d.state) == (2, N)  # within the margin: F1's slowing down is accepted
+    ctl.reset()
+    ctl.decide(*POURING, 0.3, 0.3)
+    ctl.decide(*POURING, 0.3, 0.94)
+    d = ctl.decide(*POURING, 0.3, 0.95)
+    assert (d.phase, d.state) == (2, N)  # the fill stop, as ehil_fill_stop's
+
+
+def test_the_fill_state_never_goes_back_and_reaches_a_goal_as_the_papers_ehil():
+    ctl = paced()
+    ctl.reset()
+    ctl.decide(*POURING, 0.3, 0.2)
+    states = [ctl.decide(*POURING, 0.3, f).state for f in (0.45, 0.30, 0.40, 0.91)]
+    assert states == [4, 4, 4, N - 1]  # a lower reading does not take it back; N is the stop's
+    ctl.reset(s_goal=4)
+    ctl.decide(*POURING, 0.3, 0.2)
+    d = ctl.decide(*POURING, 0.3, 0.40)
+    assert (d.phase, d.state) == (1, N)  # s = 4 >= s_goal: omega = M(F3, N), as Algorithm 2 does
+    assert any("s=4 >= s_goal=4" in r for r in d.rules) and ctl.stop_fill == pytest.approx(0.5 - 0.03)
+
+
+def test_without_a_usable_reading_it_decides_as_the_stop_variant():
+    a, b = FillStopController(limits(), 0.2, retreat_fill=0.93, overshoot=0.03), paced()
+    a.reset(), b.reset()
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        pp, ps, w = rng.dirichlet(np.ones(4)), rng.dirichlet(np.ones(N + 2)), float(rng.normal(0, 0.3))
+        da, db = a.decide(pp, ps, w, float("nan")), b.decide(pp, ps, w, float("nan"))
+        assert (da.phase, da.state, da.omega, da.theta, da.rules) == (db.phase, db.state, db.omega, db.theta, db.rules)
+
+
+def test_a_reading_that_stops_rising_starts_slowing_down_once_the_pour_has_risen():
+    stall, plain = paced(stall_frames=12), paced()
+    for c in (stall, plain):
+        c.reset()
+    # a target half full at the start: the reading does not rise while the stream is on its way
+    for _ in range(30):
+        d = stall.decide(*POURING, 0.3, 0.56)
+    assert d.phase == 1  # it has not risen 0.05 in this pour: no stall
+    readings = [0.56 + 0.01 * i for i in range(25)] + [0.81 + 0.002 * (i % 3) for i in range(30)]  # then a brim-full read low
+    for f in readings:
+        a, b = stall.decide(*POURING, 0.3, f), plain.decide(*POURING, 0.3, f)
+        if a.phase == 2:
+            break
+    assert a.phase == 2 and a.state == N and a.rules[0].startswith("stall: the fill read rose")
+    assert b.phase == 1  # without the stall stop: still pouring, below the fill stop's 0.93
+    lo, hi = limits().omega_range(N)
+    assert lo <= a.omega <= hi
+
+
+@pytest.mark.parametrize("kwargs", [{"margin": -0.1}, {"margin": 1.0}, {"stall_frames": -1}, {"stall_rise": 0.0},
+                                    {"stall_after": 1.5}])
+def test_impossible_settings_are_refused(kwargs):
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
+        paced(**kwargs)
+
+
+weird = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-2, 2))
+probs = lambda n: st.one_of(st.lists(st.floats(0, 1), min_size=n, max_size=n), st.lists(weird, min_size=0, max_size=n + 2))  # noqa: E731
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(probs(4), probs(N + 2), weird, weird), min_size=1, max_size=40), st.floats(0.0, 0.49),
+       st.floats(0.0, 0.5), st.integers(1, N), st.sampled_from([0, 2, 12]))
+def test_invariants_hold_for_any_model_output_and_any_fill(steps, lam, margin, s_goal, stall_frames):
+    lim = limits()
+    ctl = FillPacedController(lim, lam, retreat_fill=0.93, overshoot=0.03, margin=margin, stall_frames=stall_frames)
+    ctl.reset(s_goal=s_goal)
+    prev_phase, prev_state, all_read = 0, 0, True
+    for pp, ps, w, fill in steps:
+        d = ctl.decide(pp, ps, w, fill)
+        all_read = all_read and math.isfinite(fill)
+        assert d.phase >= prev_phase and d.state >= prev_state  # never backwards
+        assert math.isfinite(d.omega) and math.isfinite(d.theta) and 0.0 <= d.theta <= lim.theta_max
+        lo, hi = lim.omega_range(d.state)
+        assert lo <= d.omega <= hi
+        if d.phase == 1 and all_read and s_goal == N:
+            assert d.state < N  # a full pour's N is the stop's to reach, while the fill is read
+        prev_phase, prev_state = d.phase, d.state
+
+
+# --- the method -------------------------------------------------------------------------------------
+def test_the_method_runs_the_dagger_networks_with_the_paced_controller(smoke_cfg, tmp_path):
+    from conftest import write_view_bundle
+
+    from ehil.config import to_dict
+    from ehil.deploy.bundle import load_bundle
+    from ehil.deploy.runtime import Runtime
+    from ehil.evaluation.online import plan_trials
+    from ehil.policy.methods import get_method
+    from ehil.rollout.trial import Trial, run_trial
+
+    box = [0.365, 0.513, 0.865, 0.974]
+    root = write_view_bundle(tmp_path, to_dict(smoke_cfg.model), N, box, ("ehil", "ehil_fill_dagger", "ehil_fill_paced",
+                                                                            "ehil_fill_stall"), seed=3)
+    bundle = load_bundle(root / "bundle")
+    assert "ehil_fill_paced" in bundle.manifest["methods"]
+    paced_rt, dagger_rt = Runtime(bundle, "ehil_fill_paced"), Runtime(bundle, "ehil_fill_dagger")
+    assert isinstance(paced_rt.controller, FillPacedController) and paced_rt.controller.margin == 0.05
+    assert paced_rt.controller.stall_frames == 0  # the stall stop is ehil_fill_stall's
+    assert Runtime(bundle, "ehil_fill_stall").controller.stall_frames == 12
+    assert get_method("ehil_fill_stall").networks == get_method("ehil_fill_paced").networks
+    assert type(dagger_rt.controller) is FillStopController
+    assert get_method("ehil_fill_paced").networks == get_method("ehil_fill_dagger").networks  # no network of its own
+    trace = run_trial(paced_rt, Trial("success", "seen", 18, 3, "ehil_fill_paced"), resolution=(160, 120)).trace
+    pouring = trace[trace.phase == 1]
+    assert pouring.rules.str.contains("state read from the fill").all()
+    trials = plan_trials(smoke_cfg.evaluate, N, methods=("ehil", "ehil_fill_paced"))
+    same = lambda m: sorted((t.suite, t.case, t.scene, t.seed) for t in trials if t.method == m and t.suite != "lambda")  # noqa: E731
+    assert same("ehil_fill_paced") == same("ehil")  # beside the paper's EHIL, on its trials
