@@ -90,7 +90,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     online = yaml.safe_load((proj / "breakdowns/online.json").read_text())
     trials = pd.read_csv(proj / "data/online/trials.csv")
     # smoke: 1 trial per scene, seen 18 + unseen 21, every method of the bundle (7) on the same seeds
-    assert len(trials[trials.suite == "success"]) == 10
+    assert len(trials[trials.suite == "success"]) == 2 * 7
     assert set(trials[trials.method == "ehil"].seed) >= set(trials[trials.method == "bc"].seed)
     for variant in ("ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_paced", "ehil_fill_stall"):
         assert set(trials[trials.method == "ehil"].seed) == set(trials[trials.method == variant].seed)
