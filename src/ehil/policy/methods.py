@@ -421,9 +421,9 @@ class EhilFillPaced(EhilFillDagger):
 
     name = "ehil_fill_paced"
     controller_class = FillPacedController
-    # 5 points of the capacity: over twice the dagger fill network's mean closed-loop error on the
-    # seen scenes near the stop (1.9 points, breakdowns/diagnose.json fill_reading), chosen before
-    # any trial of this method ran.
+    # 5 points of the capacity: over twice the fill networks' mean closed-loop error on the seen
+    # scenes at least 80 % full (1.9-2.1 points, breakdowns/diagnose.json fill_reading), chosen
+    # before any trial of this method ran.
     controller_settings = {"margin": 0.05}
 
 
