@@ -19,6 +19,13 @@ STATS = {
 }
 
 
+def stats_limits():
+    """The SafetyLimits of ``STATS`` (the controllers' tests' constraints)."""
+    from ehil.policy.constraints import SafetyLimits
+
+    return SafetyLimits.from_stats(STATS)
+
+
 @pytest.fixture(autouse=True)
 def _isolated_mlflow(tmp_path, monkeypatch):
     # Tests never write into the project's own store.

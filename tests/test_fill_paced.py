@@ -5,20 +5,16 @@ import math
 
 import numpy as np
 import pytest
-from conftest import STATS
+from conftest import stats_limits as limits
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ehil.policy.constraints import SafetyLimits
 from ehil.policy.controller import FillPacedController, FillStopController
 
 N = 8
 LEAVING_FULL = ([0.05, 0.0, 0.05, 0.9], [0.0] * (N + 1) + [1.0])  # what F1 and F2 say of a target not empty at the start
 POURING = ([0.0, 1.0, 0.0, 0.0], [0.0, 1.0] + [0.0] * N)
 
-
-def limits():
-    return SafetyLimits.from_stats(STATS)
 
 
 def paced(**kw):

@@ -10,7 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from conftest import STATS, view_training_cfg
+from conftest import stats_limits as limits
+from conftest import view_training_cfg
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -19,7 +20,6 @@ from ehil.deploy.bundle import BundleError, load_bundle, manifest_digest
 from ehil.deploy.runtime import Runtime
 from ehil.evaluation.online import plan_trials
 from ehil.models.inference import to_tensor
-from ehil.policy.constraints import SafetyLimits
 from ehil.policy.controller import EhilController, FillStopController
 from ehil.sim.world import PouringWorld
 from ehil.vocabulary import crop_view
@@ -29,9 +29,6 @@ BOX = [0.365, 0.513, 0.865, 0.974]  # conf/data/default.yaml's
 POURING = [0.0, 1.0, 0.0, 0.0]
 STATE_5 = [0.0] * 5 + [1.0] + [0.0] * (N - 4)
 
-
-def limits():
-    return SafetyLimits.from_stats(STATS)
 
 
 def pour_to_state_5(ctl):
