@@ -245,6 +245,7 @@ deploy:
   - ehil_fill_dagger
   - ehil_fill_paced
   - ehil_fill_stall
+  - ehil_fill_reckon
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online

@@ -98,8 +98,53 @@ def test_a_reading_that_stops_rising_starts_slowing_down_once_the_pour_has_risen
     assert lo <= a.omega <= hi
 
 
+def test_above_the_band_the_stop_goes_by_the_fill_reckoned_at_the_bands_rate():
+    """Near the brim the fill network compresses the level: the reading crawls while the bowl fills
+    at the rate it had. The reckoned stop slows down when the line through the band's readings
+    reaches the stop; the reading alone would reach it after the brim."""
+    reckon, plain = paced(reckon_frames=25), paced()
+    for c in (reckon, plain):
+        c.reset()
+    true = [0.30 + 0.005 * i for i in range(200)]  # 0.005 a frame (0.125 a second), steadily
+    read = [t if t <= 0.9 else 0.9 + 0.25 * (t - 0.9) for t in true]  # compressed 4x above 0.9
+    stopped = {}
+    for i, f in enumerate(read):
+        for name, c in (("reckon", reckon), ("plain", plain)):
+            if name not in stopped and c.decide(*POURING, 0.3, f).phase == 2:
+                stopped[name] = (i, c)
+        if len(stopped) == 2:
+            break
+    i, _ = stopped["reckon"]
+    assert true[i] == pytest.approx(0.93, abs=0.006)  # the line reaches 0.93 when the bowl does
+    assert "plain" not in stopped or true[stopped["plain"][0]] > 1.0  # the reading reaches 0.93 only past the brim
+    ctl = paced(reckon_frames=25)  # the same readings again: the step that stopped says why
+    ctl.reset()
+    for f in read[:i + 1]:
+        d = ctl.decide(*POURING, 0.3, f)
+    assert d.phase == 2 and d.state == N and d.rules[0].startswith("reckoned: the fill at the band's rate")
+
+
+def test_the_reckoned_stop_needs_a_rising_line_of_band_readings():
+    ctl = paced(reckon_frames=25)
+    ctl.reset()
+    for f in [0.5] * 10 + [0.91] * 30:  # too few band readings, and none rising
+        d = ctl.decide(*POURING, 0.3, f)
+    assert d.phase == 1
+    ctl.reset()
+    for f in [0.6] * 40 + [0.91] * 30:  # enough, but flat: no rate to reckon with
+        d = ctl.decide(*POURING, 0.3, f)
+    assert d.phase == 1
+    ctl.reset(s_goal=4)  # a goal below the band's top: the reading's own stop (0.47), as before
+    for f in [0.3 + 0.005 * i for i in range(40)]:
+        d = ctl.decide(*POURING, 0.3, f)
+        if d.phase == 2:
+            break
+    assert d.phase == 2 and f >= 0.47 and any("pouring -> slowing down" in r and r.startswith("fill ") for r in d.rules)
+    assert not any(r.startswith("reckoned") for r in d.rules)
+
+
 @pytest.mark.parametrize("kwargs", [{"margin": -0.1}, {"margin": 1.0}, {"stall_frames": -1}, {"stall_rise": 0.0},
-                                    {"stall_after": 1.5}])
+                                    {"stall_after": 1.5}, {"reckon_frames": 1}, {"reckon_band": (0.9, 0.3)}])
 def test_impossible_settings_are_refused(kwargs):
     with pytest.raises(ValueError, match=next(iter(kwargs))):
         paced(**kwargs)
@@ -111,10 +156,11 @@ probs = lambda n: st.one_of(st.lists(st.floats(0, 1), min_size=n, max_size=n), s
 
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(probs(4), probs(N + 2), weird, weird), min_size=1, max_size=40), st.floats(0.0, 0.49),
-       st.floats(0.0, 0.5), st.integers(1, N), st.sampled_from([0, 2, 12]))
-def test_invariants_hold_for_any_model_output_and_any_fill(steps, lam, margin, s_goal, stall_frames):
+       st.floats(0.0, 0.5), st.integers(1, N), st.sampled_from([0, 2, 12]), st.sampled_from([0, 2, 25]))
+def test_invariants_hold_for_any_model_output_and_any_fill(steps, lam, margin, s_goal, stall_frames, reckon_frames):
     lim = limits()
-    ctl = FillPacedController(lim, lam, retreat_fill=0.93, overshoot=0.03, margin=margin, stall_frames=stall_frames)
+    ctl = FillPacedController(lim, lam, retreat_fill=0.93, overshoot=0.03, margin=margin, stall_frames=stall_frames,
+                              reckon_frames=reckon_frames)
     ctl.reset(s_goal=s_goal)
     prev_phase, prev_state, all_read = 0, 0, True
     for pp, ps, w, fill in steps:
@@ -142,13 +188,17 @@ def test_the_method_runs_the_dagger_networks_with_the_paced_controller(smoke_cfg
 
     box = [0.365, 0.513, 0.865, 0.974]
     root = write_view_bundle(tmp_path, to_dict(smoke_cfg.model), N, box, ("ehil", "ehil_fill_dagger", "ehil_fill_paced",
-                                                                            "ehil_fill_stall"), seed=3)
+                                                                            "ehil_fill_stall", "ehil_fill_reckon"), seed=3)
     bundle = load_bundle(root / "bundle")
     assert "ehil_fill_paced" in bundle.manifest["methods"]
     paced_rt, dagger_rt = Runtime(bundle, "ehil_fill_paced"), Runtime(bundle, "ehil_fill_dagger")
     assert isinstance(paced_rt.controller, FillPacedController) and paced_rt.controller.margin == 0.05
     assert paced_rt.controller.stall_frames == 0  # the stall stop is ehil_fill_stall's
     assert Runtime(bundle, "ehil_fill_stall").controller.stall_frames == 12
+    assert Runtime(bundle, "ehil_fill_stall").controller.reckon_frames == 0  # the reckoned stop is ehil_fill_reckon's
+    reckon = Runtime(bundle, "ehil_fill_reckon").controller
+    assert (reckon.stall_frames, reckon.reckon_frames, reckon.reckon_band) == (12, 25, (0.3, 0.9))
+    assert get_method("ehil_fill_reckon").networks == get_method("ehil_fill_dagger").networks
     assert get_method("ehil_fill_stall").networks == get_method("ehil_fill_paced").networks
     assert type(dagger_rt.controller) is FillStopController
     assert get_method("ehil_fill_paced").networks == get_method("ehil_fill_dagger").networks  # no network of its own

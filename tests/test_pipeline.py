@@ -89,18 +89,18 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert yaml.safe_load((proj / "models/lambda.json").read_text())["lambda"] == tuning["lambda"]
     online = yaml.safe_load((proj / "breakdowns/online.json").read_text())
     trials = pd.read_csv(proj / "data/online/trials.csv")
-    # smoke: 1 trial per scene, seen 18 + unseen 21, every method of the bundle (7) on the same seeds
-    assert len(trials[trials.suite == "success"]) == 2 * 7
+    methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
+    assert {"ehil", "bc", "ehil_fill_stall", "ehil_fill_reckon"} <= set(methods) and len(methods) == 8
+    # smoke: 1 trial per scene, seen 18 + unseen 21, every method of the bundle on the same seeds
+    assert len(trials[trials.suite == "success"]) == 2 * len(methods)
     assert set(trials[trials.method == "ehil"].seed) >= set(trials[trials.method == "bc"].seed)
-    for variant in ("ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_paced", "ehil_fill_stall"):
-        assert set(trials[trials.method == "ehil"].seed) == set(trials[trials.method == variant].seed)
-    for method in ("ehil", "bc", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_paced",
-                   "ehil_fill_stall"):
+    for variant in set(methods) - {"ehil", "bc"}:
+        assert set(trials[trials.method == "ehil"].seed) == set(trials[trials.method == variant].seed), variant
+    for method in methods:
         r = online["success"][method]["overall"]
         assert r["trials"] == 2 and 0.0 <= r["ci95"][0] <= r["rate"] <= r["ci95"][1] <= 1.0
         assert set(online["success"][method]["failures"]) == {"miss", "overflow", "dribble", "surge", "underfill"}
-    assert set(online["adaptability"]) == {"ehil", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger",
-                                           "ehil_fill_paced", "ehil_fill_stall"}  # with a graph
+    assert set(online["adaptability"]) == set(methods) - {"bc"}  # with a graph
     assert set(online["adaptability"]["ehil"]) == {"C2", "C5"} and online["lambda_ablation"]["0.3"]["trials"] == 1
     assert online["manipulability"]["ehil"]["28@90ml"]["goal_ml"] == 90
     traces = pd.read_parquet(proj / "data/online/traces.parquet")
@@ -128,7 +128,8 @@ def test_repro_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro)
     ladder = yaml.safe_load((proj / "breakdowns/diagnose.json").read_text())
     rungs = ladder["rungs"]
     assert list(rungs) == ["operator", "oracle_both", "oracle_state", "oracle_phase", "ehil", "bc", "ehil_fill_dagger",
-                           "ehil_fill_paced", "ehil_fill_stall", "ehil_fill_stop", "ehil_target_view"]
+                           "ehil_fill_paced", "ehil_fill_reckon", "ehil_fill_stall", "ehil_fill_stop",
+                           "ehil_target_view"]
     for name, r in rungs.items():
         assert r["overall"]["trials"] == 2 and 0.0 <= r["overall"]["ci95"][0] <= r["overall"]["ci95"][1] <= 1.0
         assert r["diagnostic"] == name.startswith("oracle")
@@ -142,7 +143,8 @@ def test_repro_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro)
     assert 0.5 < ladder["slow_fill"] < 1.0
     assert (proj / "plots/diagnose_ladder.png").is_file()
     # the fill networks' closed-loop readings (a diagnostic: the truth after the pour), per method that reads one
-    assert set(ladder["fill_reading"]) <= {"ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_paced", "ehil_fill_stall"}
+    assert set(ladder["fill_reading"]) <= {"ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_paced", "ehil_fill_stall",
+                                           "ehil_fill_reckon"}
     assert all(f["diagnostic"] for f in ladder["fill_reading"].values())
 
 
@@ -221,8 +223,8 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     # one child run per method, its figures named as a sweep job's: they chart side by side
     per_method = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{online.info.run_id}'")
     assert sorted(r.data.tags["method"] for r in per_method) == ["bc", "ehil", "ehil_fill_dagger", "ehil_fill_paced",
-                                                                 "ehil_fill_stall", "ehil_fill_stop",
-                                                                 "ehil_target_view"]
+                                                                 "ehil_fill_reckon", "ehil_fill_stall",
+                                                                 "ehil_fill_stop", "ehil_target_view"]
     for r in per_method:
         m = r.data.tags["method"]
         assert r.data.metrics["success.overall.rate"] == online.data.metrics[f"success.{m}.overall.rate"]

@@ -277,30 +277,48 @@ def summary_table(records: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+METHOD_COLORS = {"ehil": "#1f77b4", "bc": "#d62728", "ehil_target_view": "#2ca02c", "ehil_fill_stop": "#9467bd",
+                 "ehil_fill_dagger": "#8c564b", "ehil_fill_paced": "#e377c2", "ehil_fill_stall": "#17becf",
+                 "ehil_fill_reckon": "#bcbd22"}
+
+
 def plot_success(records: pd.DataFrame, out: Path) -> Path:
-    """Success rates with 95 % intervals: EHIL against BC per scene group, and the other suites."""
+    """Success rates with 95 % intervals, one bar per method: the success suite per scene group
+    and EHIL against lambda on the top row, adaptability (Table IV's cases) and manipulability
+    (Table V's goals) across the bottom one, and one legend for all of them above."""
     plt = pyplot()
 
     table = summary_table(records)
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6), gridspec_kw={"width_ratios": [1, 2, 1.4]})
-    colors = {"ehil": "#1f77b4", "bc": "#d62728", "ehil_target_view": "#2ca02c", "ehil_fill_stop": "#9467bd",
-              "ehil_fill_dagger": "#8c564b", "ehil_fill_paced": "#e377c2",
-              "ehil_fill_stall": "#17becf"}
-    for ax, suites in zip(axes, (["success"], ["adaptability", "manipulability"], ["lambda"])):
+    order = [m for m in ("ehil", "bc") if m in set(table.method)] + sorted(set(table.method) - {"ehil", "bc"})
+    fig = plt.figure(figsize=(14, 7.2))
+    grid = fig.add_gridspec(2, 2, width_ratios=[1.6, 1], height_ratios=[1, 1])
+    panels = ((fig.add_subplot(grid[0, 0]), ["success"], "success (Table II)"),
+              (fig.add_subplot(grid[0, 1]), ["lambda"], "EHIL success vs lambda"),
+              (fig.add_subplot(grid[1, :]), ["adaptability", "manipulability"],
+               "adaptability (Table IV) + manipulability (Table V)"))
+    for ax, suites, title in panels:
         t = table[table.suite.isin(suites)]
         labels = list(dict.fromkeys(str(c) for c in t.case))
         x = {c: i for i, c in enumerate(labels)}
-        n = max(t.method.nunique(), 1)
-        width = 0.8 / n
-        for j, (method, g) in enumerate(t.groupby("method")):
-            xs = np.array([x[str(c)] for c in g.case]) + (j - (n - 1) / 2) * width
+        methods = [m for m in order if m in set(t.method)]
+        width = 0.84 / max(len(methods), 1)
+        for j, method in enumerate(methods):
+            g = t[t.method == method]
+            xs = np.array([x[str(c)] for c in g.case]) + (j - (len(methods) - 1) / 2) * width
             err = np.vstack([g.rate - g.ci95_low, g.ci95_high - g.rate])
-            ax.bar(xs, g.rate, width, yerr=err, capsize=3, color=colors.get(method, "grey"), label=method, alpha=0.85)
+            ax.bar(xs, g.rate, width, yerr=err, capsize=1.5, error_kw={"elinewidth": 0.7, "alpha": 0.6},
+                   color=METHOD_COLORS.get(method, "grey"), label=method, alpha=0.9)
             for xi, r in zip(xs, g.itertuples()):
-                ax.text(xi, 0.02, f"{r.successes}/{r.trials}", ha="center", fontsize=6, rotation=90, color="white")
-        ax.set_xticks(range(len(labels)), labels, rotation=45, ha="right", fontsize=7)
+                ax.text(xi, 0.02, f"{r.successes}/{r.trials}", ha="center", va="bottom", rotation=90,
+                        fontsize=6 if len(methods) <= 4 else 5, color="white")
+        ax.set_xticks(range(len(labels)), labels, fontsize=8)
+        ax.set_xlim(-0.5, len(labels) - 0.5)
         ax.set_ylim(0, 1.05)
-        ax.set_title(" + ".join(suites) if suites != ["lambda"] else "EHIL success vs lambda", fontsize=9)
-        ax.legend(fontsize=7)
-    axes[0].set_ylabel("success rate (95 % CI)")
+        ax.set_title(title, fontsize=9)
+        ax.set_ylabel("success rate (95 % CI)", fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=METHOD_COLORS.get(m, "grey"), alpha=0.9) for m in order]
+    # one legend for the three panels, under the last (an axes' legend: the layout makes room for it)
+    panels[-1][0].legend(handles, order, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=min(len(order), 8),
+                         fontsize=8, frameon=False)
     return save_figure(fig, out)

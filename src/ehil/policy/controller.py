@@ -272,6 +272,12 @@ class FillPacedController(FillStopController):
     the last ``stall_frames`` readings less than ``stall_rise`` above the mean of the
     ``stall_frames`` before says the level stopped rising: the target is overflowing (or the
     stream misses it), and the phase becomes slowing down.
+    With ``reckon_frames`` > 0, one more (the reckoned stop): while pouring, the readings within
+    ``reckon_band`` (where the fill network reads the level without compressing it) give the fill's
+    rate, a straight line through the last ``reckon_frames`` of them; once the reading is above the
+    band, the fill reckoned along that line from the band's readings, not the reading itself,
+    is what reaches ``stop_fill``. A constant-rate (dead-reckoning) estimate of what the reading no
+    longer shows: the robot's stream changes little over the last second of a pour.
     Not the paper's: issue 12's diagnosis found F1 and F2 read a target that is not empty at the
     start as full (the demonstrations show drink in the target only at their end), so the robot
     never poured (Table IV, C1), and F1 slowed down early on seen scenes (underfills); and that
@@ -283,7 +289,7 @@ class FillPacedController(FillStopController):
     def __init__(self, limits: SafetyLimits, lam: float, fps: int = FPS, s_goal: int | None = None,
                  retreat_fill: float = 0.93, overshoot: float = 0.03, frames: int = 2, margin: float = 0.05,
                  stall_frames: int = 0, stall_rise: float = 0.01, stall_after: float = 0.05,
-                 stall_above: float = 0.5):
+                 stall_above: float = 0.5, reckon_frames: int = 0, reckon_band: tuple = (0.3, 0.9)):
         if not 0.0 <= margin < 1.0:
             raise ValueError(f"margin {margin} must lie in [0, 1): a fraction of the capacity below the stop")
         fractions = 0.0 < stall_rise < 1.0 and 0.0 <= stall_after < 1.0 and 0.0 <= stall_above < 1.0
@@ -291,6 +297,11 @@ class FillPacedController(FillStopController):
             raise ValueError(f"stall_frames {stall_frames} must be >= 0 (0: no stall stop), and stall_rise "
                              f"{stall_rise}, stall_after {stall_after}, stall_above {stall_above} fractions of the "
                              f"capacity in [0, 1)")
+        lo, hi = (float(x) for x in reckon_band)
+        if int(reckon_frames) < 0 or (int(reckon_frames) and int(reckon_frames) < 2) or not 0.0 <= lo < hi <= 1.0:
+            raise ValueError(f"reckon_frames {reckon_frames} must be 0 (no reckoned stop) or >= 2 (a line's "
+                             f"readings), and reckon_band {tuple(reckon_band)} fractions 0 <= low < high <= 1")
+        self.reckon_frames, self.reckon_band = int(reckon_frames), (lo, hi)
         self.margin = float(margin)
         self.stall_frames, self.stall_rise = int(stall_frames), float(stall_rise)
         self.stall_after, self.stall_above = float(stall_after), float(stall_above)
@@ -300,6 +311,7 @@ class FillPacedController(FillStopController):
               capacity_ml: float | None = None, lam: float | None = None) -> None:
         super().reset(theta0, s_goal=s_goal, goal_ml=goal_ml, capacity_ml=capacity_ml, lam=lam)
         self.pour_readings: list[float] = []  # the usable readings while pouring, for the stall stop
+        self.band_readings: list[tuple[int, float]] = []  # (step, reading) within reckon_band while pouring
 
     def _stalled(self) -> bool:
         k, r = self.stall_frames, self.pour_readings
@@ -308,13 +320,33 @@ class FillPacedController(FillStopController):
         last, before, first = np.mean(r[-k:]), np.mean(r[-2 * k:-k]), np.mean(r[:k])
         return bool(last - first >= self.stall_after and last - before < self.stall_rise)
 
+    def _reckoned(self, step: int, f: float) -> float | None:
+        """The fill reckoned at ``step`` along the line through the last ``reckon_frames`` band
+        readings, once the reading ``f`` is above the band; None before (or with no rise to reckon)."""
+        k, (lo, hi) = self.reckon_frames, self.reckon_band
+        if lo <= f <= hi:
+            self.band_readings.append((step, f))
+            return None
+        if not k or f < hi or len(self.band_readings) < k:
+            return None
+        x, y = np.asarray(self.band_readings[-k:], dtype=np.float64).T
+        rate, at = np.polyfit(x - x[-1], y, 1)
+        if not rate > 0.0:
+            return None
+        return float(at + rate * (step - x[-1]))
+
     def decide(self, phase_probs, state_probs, omega_model: float, fill: float | None = None) -> Decision:
         f = float("nan") if fill is None else float(fill)
         raw = _as_list(phase_probs), _as_list(state_probs)  # the trace keeps what F1 and F2 said
         rules = []
         if self.phase == 1 and math.isfinite(f):
             self.pour_readings.append(f)
-            if self._stalled():
+            reckoned = self._reckoned(self.step_count + 1, f)
+            if reckoned is not None and reckoned >= self.stop_fill:
+                self.phase = 2  # as the fill stop's
+                rules.append(f"reckoned: the fill at the band's rate {reckoned:.3f} >= {self.stop_fill:.3f} (read "
+                             f"{f:.3f}): pouring -> slowing down")
+            elif self._stalled():
                 self.phase = 2  # B(.) below starts from slowing down, as the fill stop's
                 k, r = self.stall_frames, self.pour_readings
                 rules.append(f"stall: the fill read rose {np.mean(r[-k:]) - np.mean(r[-2 * k:-k]):+.3f} < "

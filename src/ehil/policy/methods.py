@@ -448,6 +448,26 @@ class EhilFillStall(EhilFillPaced):
     }
 
 
+
+class EhilFillReckon(EhilFillStall):
+    """``ehil_fill_stall`` with the reckoned stop of ``FillPacedController``: above 0.9 of the
+    capacity the stop goes by the fill reckoned at the rate the fill network read below it.
+    Issue 12: near the brim the fill network compresses the level (at 0.95 full and more it reads
+    a bowl 3-9 points low in the closed loop), so the fill stop came after the brim in the small
+    bowls (scene 21: 13 of 20 overflowed), and the stall stop only once the level stood still."""
+
+    name = "ehil_fill_reckon"
+    controller_settings = {
+        **EhilFillStall.controller_settings,
+        "reckon_frames": 25,  # 1 s at 25 Hz: the rate of the last second the reading is trusted
+        # Up to 0.9 the round-1 fill network's reading of the training scenes' rollouts (data/fill_rollouts,
+        # 4,564 pouring frames, no suite's world seeds) keeps its mid-range bias (+0.010 to +0.016 of the
+        # capacity from 0 to 0.9); above it the bias falls, -0.009 at 0.9-0.95 and -0.086 above 0.95.
+        # From 0.3 the stream has arrived (and a target that is not empty at the start is in the band).
+        "reckon_band": (0.3, 0.9),
+    }
+
+
 METHODS: dict[str, Method] = {}
 
 
@@ -466,6 +486,7 @@ register(EhilFillStop())
 register(EhilFillDagger())
 register(EhilFillPaced())
 register(EhilFillStall())
+register(EhilFillReckon())
 
 
 def networks_of(methods) -> list[str]:
