@@ -12,7 +12,7 @@ import mlflow
 from ehil.config import load_params, paths
 from ehil.evaluation.lambda_tuning import read_tuned_lambda
 from ehil.evaluation.online import evaluate_models, method_figures, plan_trials, plot_success, summarise, summary_table
-from ehil.policy.methods import networks_of
+from ehil.policy.methods import get_method, networks_of
 from ehil.tracking import child_run, digest_files, numbers, publish
 from ehil.vocabulary import model_path
 
@@ -23,10 +23,12 @@ HEADLINE = ("trials", "lambda", "success.*.seen.rate", "success.*.unseen.rate", 
 
 def per_method_runs(summary: dict, methods):
     """One child run per method under the stage's run, its figures named as a sweep job's
-    (success.seen.rate, ...): the MLflow UI charts EHIL against BC across them."""
+    (success.seen.rate, ...) and its params as a sweep job's method (``Method.params``): the
+    MLflow UI charts EHIL against BC across them and lists how the variants differ."""
     def inside(run):
         for method in methods:
             with child_run(method, tags={"method": method, "ehil.kind": "method"}):
+                mlflow.log_params(get_method(method).params())
                 mlflow.log_metrics(numbers(method_figures(summary, method)))
     return inside
 

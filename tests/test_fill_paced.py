@@ -199,6 +199,11 @@ def test_the_method_runs_the_dagger_networks_with_the_paced_controller(smoke_cfg
     reckon = Runtime(bundle, "ehil_fill_reckon").controller
     assert (reckon.stall_frames, reckon.reckon_frames, reckon.reckon_band) == (12, 25, (0.3, 0.9))
     assert get_method("ehil_fill_reckon").networks == get_method("ehil_fill_dagger").networks
+    params = get_method("ehil_fill_reckon").params()  # what its MLflow runs log: how it differs from the others
+    assert params["method.controller"] == "FillPacedController" and params["method.controller.reckon_frames"] == 25
+    assert params["method.class"] == "EhilFillReckon" and params["method.networks"] == "phase,state,action,fill_dagger"
+    assert get_method("ehil").params() == {"method.class": "Ehil", "method.networks": "phase,state,action",
+                                           "method.controller": "EhilController"}
     assert get_method("ehil_fill_stall").networks == get_method("ehil_fill_paced").networks
     assert type(dagger_rt.controller) is FillStopController
     assert get_method("ehil_fill_paced").networks == get_method("ehil_fill_dagger").networks  # no network of its own

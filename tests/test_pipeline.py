@@ -228,6 +228,9 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     for r in per_method:
         m = r.data.tags["method"]
         assert r.data.metrics["success.overall.rate"] == online.data.metrics[f"success.{m}.overall.rate"]
+    reckon = next(r for r in per_method if r.data.tags["method"] == "ehil_fill_reckon")
+    assert reckon.data.params["method.controller.reckon_frames"] == "25"  # how the variant differs, in the compare view
+    assert reckon.data.params["method.controller.stall_frames"] == "12"
     assert {"trials.csv", "online_success.png", "videos"} <= {a.path for a in client.list_artifacts(online.info.run_id)}
     export = runs["export"]
     assert "manifest.json" in {a.path for a in client.list_artifacts(export.info.run_id, "bundle")} | {

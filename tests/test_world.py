@@ -52,3 +52,20 @@ def test_perturbations_change_the_picture_but_not_the_physics():
             r = w.step(0.0)
         assert w.source == base.source  # same seed, same cup
         assert np.abs(r.frame.astype(int) - f0.astype(int)).mean() > 0.5, name
+
+
+def test_the_lighting_table_lights_a_frame_as_multiplying_by_the_gain_does():
+    """The camera's lighting is a per-channel table (cv2.LUT) built from cv2.multiply by the gain:
+    every value 0..255 of every channel comes out as multiplying the frame would, so the recordings'
+    pixels do not depend on which of the two ran."""
+    import cv2
+
+    w = PouringWorld(resolution=(160, 120))
+    for scene, pert in ((5, Perturbations()), (21, Perturbations.from_names(["lighting"]))):
+        w.reset(scene, seed=3, options=ResetOptions(perturbations=pert))
+        cam = w._renderer
+        every = np.repeat(np.arange(256, dtype=np.uint8)[:, None, None], 3, axis=2)  # 256 x 1 x 3
+        assert np.array_equal(cv2.LUT(every, cam.lighting_lut), cv2.multiply(every, cam.gain_bgr))
+        frame = cam.static.copy()
+        assert np.array_equal(cv2.LUT(frame, cam.lighting_lut), cv2.multiply(frame, cam.gain_bgr))
+    assert max(cam.gain_bgr[:3]) != 1.0  # a gain that changes the picture

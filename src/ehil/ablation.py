@@ -51,7 +51,7 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
     """The job's figures are named as the pipeline names them (``test_hierarchy2_accuracy`` as
     evaluate_offline's, ``lambda``, ``success.seen.rate`` as evaluate_online's run of each
     method), so a sweep's runs and a `dvc repro`'s compare in one table and one chart. Its
-    params are the composed config; the job's own folders (models, checkpoints, under Hydra's
+    params are the composed config and the method's own (``Method.params``); the job's own folders (models, checkpoints, under Hydra's
     job directory) are the tag ``ehil.job_dir``, not params, so the compare view lists what
     differs between methods and seeds, not where each job wrote."""
     method = get_method(str(cfg.method.name))
@@ -66,6 +66,7 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
         job_dir = job_dir.relative_to(Path.cwd().resolve()) if job_dir.is_relative_to(Path.cwd().resolve()) else job_dir
         mlflow.set_tags({"method": method.name, "seed": str(cfg.seed), "ehil.kind": "experiment",
                          "ehil.job_dir": str(job_dir)})
+        mlflow.log_params(method.params())  # its class and controller settings, as evaluate_online's run of it
         for name in method.training_stages:
             with child_run(name) as child:
                 if name in STEPS:

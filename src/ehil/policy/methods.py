@@ -12,6 +12,7 @@ the bundle, the evaluations and the sweep ask the method; none of them compares 
     method.decide(controller, outputs)    # ... and the command they lead to
     method.predict_offline(nets, frames, samples)  # its predictions for Table III
     method.table3(rows)                   # its columns of Table III
+    method.params()                       # its class, networks and controller settings: a run's MLflow params
 
 A variant is a configuration of a method: a subclass (or the same class with other
 constructor arguments) registered under its own name with ``register``, and a
@@ -57,6 +58,15 @@ class Method:
     label_columns: dict = {}  # classifier -> the label column it predicts, where not named the same
     uses_lambda: bool = False  # whether its control law reads B(.)'s lambda (tuned by stage tune_lambda)
     views: dict = {}  # network -> the named view (a crop of the frame, the manifest's "views") it reads
+    controller_class: type | None = None  # the class of its control law (``controller`` builds one)
+    controller_settings: dict = {}  # a variant's own settings of its controller_class
+
+    def params(self) -> dict:
+        """What sets it apart beyond its name, as MLflow params: a run of it logs these (evaluate_online's
+        run of each method, a sweep's job), so MLflow's compare view lists how the variants differ."""
+        return {"method.class": type(self).__name__, "method.networks": ",".join(self.networks),
+                "method.controller": getattr(self.controller_class, "__name__", ""),
+                **{f"method.controller.{k}": v for k, v in self.controller_settings.items()}}
 
     def load_networks(self, models_dir) -> dict:
         """kind -> (network in eval mode, its saved document)."""
@@ -121,6 +131,7 @@ class Ehil(Method):
     classifiers = {"phase": "F1 phases", "state": "F2 states"}
     ordinal = ("state",)
     uses_lambda = True
+    controller_class = EhilController
 
     def export_modules(self, models_dir):
         from ehil.models.heads import Probabilities, Scaled, StateAndFeatures  # torch, as above
@@ -139,7 +150,8 @@ class Ehil(Method):
         return exported, {"n_states": n_states, "n_features": n_features}
 
     def controller(self, limits, manifest, lam=None):
-        return EhilController(limits, float(manifest["lambda"] if lam is None else lam), int(manifest.get("fps", FPS)))
+        return self.controller_class(limits, float(manifest["lambda"] if lam is None else lam),
+                                     int(manifest.get("fps", FPS)))
 
     def infer(self, models, inputs):
         x = inputs["frame"]
@@ -193,6 +205,7 @@ class Bc(Method):
     name = "bc"
     networks = ("bc",)
     training_stages = ("train_bc",)
+    controller_class = BcController
 
     def export_modules(self, models_dir):
         from ehil.models.heads import Scaled  # torch, as above
@@ -204,7 +217,8 @@ class Bc(Method):
         return exported, {"n_states": int(bdoc["n_states"])}
 
     def controller(self, limits, manifest, lam=None):
-        return BcController(limits, int(manifest.get("fps", FPS)), float(manifest["models"]["bc"].get("horizon_s", 0.0)))
+        return self.controller_class(limits, int(manifest.get("fps", FPS)),
+                                     float(manifest["models"]["bc"].get("horizon_s", 0.0)))
 
     def infer(self, models, inputs):
         (theta,) = models["bc"](inputs["frame"])
@@ -345,7 +359,6 @@ class EhilFillStop(Ehil):
         return problems
 
     controller_class = FillStopController
-    controller_settings: dict = {}  # a variant's own settings of its controller_class
 
     def controller(self, limits, manifest, lam=None):
         f = manifest["models"][self.fill_network]
@@ -448,7 +461,6 @@ class EhilFillStall(EhilFillPaced):
     }
 
 
-
 class EhilFillReckon(EhilFillStall):
     """``ehil_fill_stall`` with the reckoned stop of ``FillPacedController``: above 0.9 of the
     capacity the stop goes by the fill reckoned at the rate the fill network read below it.
@@ -461,7 +473,7 @@ class EhilFillReckon(EhilFillStall):
         **EhilFillStall.controller_settings,
         "reckon_frames": 25,  # 1 s at 25 Hz: the rate of the last second the reading is trusted
         # Up to 0.9 the round-1 fill network's reading of the training scenes' rollouts (data/fill_rollouts,
-        # 4,564 pouring frames, no suite's world seeds) keeps its mid-range bias (+0.010 to +0.016 of the
+        # 5,896 pouring frames of 80 pours, world seeds no suite uses) keeps its mid-range bias (+0.010 to +0.016 of the
         # capacity from 0 to 0.9); above it the bias falls, -0.009 at 0.9-0.95 and -0.086 above 0.95.
         # From 0.3 the stream has arrived (and a target that is not empty at the start is in the band).
         "reckon_band": (0.3, 0.9),

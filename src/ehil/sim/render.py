@@ -74,6 +74,11 @@ class Renderer:
         bank = self.noise_rng.normal(0.0, self.noise_sigma, (4, self.h + NOISE_PAD, self.w + NOISE_PAD, 3))
         self.noise_bank = np.round(bank).astype(np.int16)
         self.gain_bgr = tuple(float(g) for g in self.gain * self.tint) + (0.0,)
+        # The lighting as a per-channel lookup table: cv2.multiply by the gain, computed once on every
+        # value 0..255, so a frame's lighting is cv2.LUT's table lookup (bit for bit the same pixels,
+        # a tenth of the time of multiplying each frame).
+        self.lighting_lut = cv2.multiply(np.repeat(np.arange(256, dtype=np.uint8)[:, None, None], 3, axis=2),
+                                         self.gain_bgr).reshape(1, 256, 3)
         self.hand_start = rng.uniform(2.5, 5.0)
         self.occluder_start = rng.uniform(2.5, 5.0)
         # A puddle is not a perfect circle: each gets a seeded outline (two harmonics) and a sheen.
@@ -315,7 +320,7 @@ class Renderer:
                 self._blend_poly(img, big, (205, 210, 215), 0.8)
 
     def _camera(self, img) -> np.ndarray:
-        lit = cv2.multiply(img, self.gain_bgr)  # lighting level and colour, saturating
+        lit = cv2.LUT(img, self.lighting_lut)  # lighting level and colour, saturating (cv2.multiply's)
         k, dy, dx = self.noise_rng.integers(0, (4, NOISE_PAD, NOISE_PAD))
         noise = self.noise_bank[k, dy:dy + self.h, dx:dx + self.w]
         return cv2.add(lit, noise, dtype=cv2.CV_8U)
