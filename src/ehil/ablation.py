@@ -51,9 +51,10 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
     """The job's figures are named as the pipeline names them (``test_hierarchy2_accuracy`` as
     evaluate_offline's, ``lambda``, ``success.seen.rate`` as evaluate_online's run of each
     method), so a sweep's runs and a `dvc repro`'s compare in one table and one chart. Its
-    params are the composed config and the method's own (``Method.params``); the job's own folders (models, checkpoints, under Hydra's
-    job directory) are the tag ``ehil.job_dir``, not params, so the compare view lists what
-    differs between methods and seeds, not where each job wrote."""
+    params are the composed config and the method's own (``Method.params``); the job's own
+    folders (models, checkpoints, under Hydra's job directory) are the tag ``ehil.job_dir``, not
+    params, so the compare view lists what differs between methods and seeds, not where each
+    job wrote."""
     method = get_method(str(cfg.method.name))
     logged = cfg
     cfg = OmegaConf.merge(cfg, {"train": {"out_dir": str(out_dir / "models"),

@@ -285,7 +285,7 @@ METHOD_COLORS = {"ehil": "#1f77b4", "bc": "#d62728", "ehil_target_view": "#2ca02
 def plot_success(records: pd.DataFrame, out: Path) -> Path:
     """Success rates with 95 % intervals, one bar per method: the success suite per scene group
     and EHIL against lambda on the top row, adaptability (Table IV's cases) and manipulability
-    (Table V's goals) across the bottom one, and one legend for all of them above."""
+    (Table V's goals) across the bottom one, and one legend for all of them under it."""
     plt = pyplot()
 
     table = summary_table(records)

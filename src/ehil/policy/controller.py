@@ -324,10 +324,12 @@ class FillPacedController(FillStopController):
         """The fill reckoned at ``step`` along the line through the last ``reckon_frames`` band
         readings, once the reading ``f`` is above the band; None before (or with no rise to reckon)."""
         k, (lo, hi) = self.reckon_frames, self.reckon_band
+        if not k:
+            return None
         if lo <= f <= hi:
             self.band_readings.append((step, f))
             return None
-        if not k or f < hi or len(self.band_readings) < k:
+        if f < hi or len(self.band_readings) < k:
             return None
         x, y = np.asarray(self.band_readings[-k:], dtype=np.float64).T
         rate, at = np.polyfit(x - x[-1], y, 1)
