@@ -472,9 +472,9 @@ class EhilFillReckon(EhilFillStall):
     controller_settings = {
         **EhilFillStall.controller_settings,
         "reckon_frames": 25,  # 1 s at 25 Hz: the rate of the last second the reading is trusted
-        # Up to 0.9 the round-1 fill network's reading of the training scenes' rollouts (data/fill_rollouts,
-        # 5,896 pouring frames of 80 pours, world seeds no suite uses) keeps its mid-range bias (+0.010 to +0.016 of the
-        # capacity from 0 to 0.9); above it the bias falls, -0.009 at 0.9-0.95 and -0.086 above 0.95.
+        # Up to 0.9 the round-1 fill network's reading of the training scenes' rollouts (data/fill_rollouts:
+        # 5,896 pouring frames of 80 pours, world seeds no suite uses) keeps its mid-range bias (+0.010 to
+        # +0.016 of the capacity from 0 to 0.9); above it the bias falls, -0.009 at 0.9-0.95, -0.086 above 0.95.
         # From 0.3 the stream has arrived (and a target that is not empty at the start is in the band).
         "reckon_band": (0.3, 0.9),
     }
