@@ -160,6 +160,7 @@ train:
     bc: 6
     fill: 6
     fill_dagger: 2
+    fill_dagger2: 2
   bc_horizon_s: 0.4
   action_phases:
   - 1
@@ -204,6 +205,39 @@ train:
       seed_offset: 500
       keep_stride: 4
       keep_above: 0.8
+  fill_dagger2:
+    init_from: fill_dagger
+    lr: 0.0001
+    earlier_rollouts:
+    - data/fill_rollouts
+    rollouts:
+      out_dir: data/fill_rollouts2
+      method: ehil_fill_reckon
+      scenes:
+      - 1
+      - 2
+      - 3
+      - 4
+      - 5
+      - 6
+      - 7
+      - 8
+      - 9
+      - 10
+      - 11
+      - 12
+      - 13
+      - 14
+      - 15
+      - 16
+      - 17
+      - 18
+      - 19
+      - 20
+      trials_per_scene: 4
+      seed_offset: 600
+      keep_stride: 4
+      keep_above: 0.8
 trainer:
   _target_: lightning.Trainer
   accelerator: cpu
@@ -246,6 +280,7 @@ deploy:
   - ehil_fill_paced
   - ehil_fill_stall
   - ehil_fill_reckon
+  - ehil_fill_reckon_dagger2
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online

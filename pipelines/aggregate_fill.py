@@ -1,12 +1,15 @@
-"""DVC stage `aggregate_fill`: one round of data aggregation (DAgger) for the fill network. The
-method ehil_fill_stop pours on the training scenes in the world; the target's view of every state
-it visits (every 4th step, and every step at least 80 % full) is kept with the target's true fill,
-which a scale reads on a rig (train.fill_dagger.rollouts). Stage train_fill_dagger trains on them."""
+"""DVC stages `aggregate_fill` and `aggregate_fill2`: a round of data aggregation (DAgger) for the
+fill network. The round's method pours on the training scenes in the world (round 1: ehil_fill_stop;
+round 2: ehil_fill_reckon on round 1's network); the target's view of every state it visits (every
+4th step, and every step at least 80 % full) is kept with the target's true fill, which a scale
+reads on a rig (train.<network>.rollouts). Stages train_fill_dagger and train_fill_dagger2 train on
+them. ``python pipelines/aggregate_fill.py [aggregate_fill2] [overrides...]``."""
 
 import sys
 
 from ehil.config import load_params, paths
-from ehil.evaluation.aggregate import aggregate_round
+from ehil.evaluation.aggregate import ROUNDS, aggregate_round
+from ehil.policy.methods import get_method
 from ehil.tracking import digest_files, publish
 from ehil.vocabulary import lambda_path, model_path
 
@@ -14,19 +17,23 @@ HEADLINE = ("rollouts.rate", "rollouts.trials", "frames", "frames_above_top", "r
             "reading_mae_pts_above_top")
 
 
-def main() -> None:
-    cfg = load_params(overrides=sys.argv[1:])
+def main(argv=None) -> None:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    stage = argv.pop(0) if argv and argv[0] in ROUNDS else "aggregate_fill"
+    network = ROUNDS[stage]
+    cfg = load_params(overrides=argv)
     p = paths(cfg)
-    records, index, summary = aggregate_round(cfg, p["models"], p["labels"])
-    out = cfg.train.fill_dagger.rollouts.out_dir
+    records, index, summary = aggregate_round(cfg, p["models"], p["labels"], network)
+    out = cfg.train[network].rollouts.out_dir
     records.to_csv(f"{out}/rollouts.csv", index=False)
-    publish("aggregate_fill", cfg, summary, headline=HEADLINE, artifacts=[f"{out}/rollouts.csv"],
-            data_hash=digest_files([p["labels"] / "labels.parquet", lambda_path(p["models"]),
-                                    *(model_path(p["models"], k) for k in ("phase", "state", "action", "fill"))]))
+    read = [p["labels"] / "labels.parquet", lambda_path(p["models"]),
+            *(model_path(p["models"], k) for k in get_method(summary["method"]).networks)]
+    publish(stage, cfg, summary, headline=HEADLINE, artifacts=[f"{out}/rollouts.csv"], data_hash=digest_files(read))
     r = summary["rollouts"]
-    print(f"{summary['method']}: {r['successes']}/{r['trials']} rollouts poured; {summary['frames']} frames kept, "
-          f"{summary['frames_above_top']} at least {100 * summary['top_fill']:.0f} % full, where the network read "
-          f"{summary['reading_bias_pts_above_top']:+.1f} pts off on average (MAE {summary['reading_mae_pts_above_top']:.1f})")
+    print(f"round {summary['round']}, {summary['method']}: {r['successes']}/{r['trials']} rollouts poured; "
+          f"{summary['frames']} frames kept, {summary['frames_above_top']} at least {100 * summary['top_fill']:.0f} % "
+          f"full, where the network read {summary['reading_bias_pts_above_top']:+.1f} pts off on average "
+          f"(MAE {summary['reading_mae_pts_above_top']:.1f})")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
-"""A round of data aggregation for the fill network (method ehil_fill_dagger, issue 12): the
-rollouts' plan and what they keep, the frames they write as the runtime reads them, their place in
-the training set, train_fill_dagger, and the method in the bundle beside ehil_fill_stop."""
+"""Rounds of data aggregation for the fill network (methods ehil_fill_dagger and
+ehil_fill_reckon_dagger2, issue 12): the rollouts' plan and what they keep, the frames they write as
+the runtime reads them, their place in the training set, train_fill_dagger and train_fill_dagger2,
+a sweep job's rounds, and the methods in the bundle beside ehil_fill_stop."""
 
 import json
 import shutil
@@ -15,7 +16,7 @@ from omegaconf import OmegaConf
 
 from ehil.deploy.bundle import BundleError, load_bundle, manifest_digest
 from ehil.deploy.runtime import Runtime
-from ehil.evaluation.aggregate import collect, kept_frames, plan_rollouts, summarise
+from ehil.evaluation.aggregate import ROUNDS, collect, kept_frames, plan_rollouts, summarise
 from ehil.evaluation.online import plan_trials
 from ehil.policy.methods import get_method
 from ehil.sim.world import PouringWorld
@@ -32,6 +33,23 @@ def test_rollouts_use_world_seeds_no_suite_uses(smoke_cfg):
     assert suites and not suites & {(t.scene, t.seed) for t in plan_rollouts(range(1, 35), 20, 0, 500, "ehil")}
     with pytest.raises(ValueError, match="seed_offset 70: offsets below 100 are the evaluation suites'"):
         plan_rollouts([1], 1, 0, 70, "ehil_fill_stop")
+    # Each round its own names and, by the config's offsets, its own world seeds.
+    first, second = plan_rollouts([1], 4, 0, 500, "ehil_fill_stop"), plan_rollouts([1], 4, 0, 600, "ehil_fill_reckon", 2)
+    assert {t.case for t in first} == {"round1"} and {t.case for t in second} == {"round2"}
+    assert not {t.seed for t in first} & {t.seed for t in second}
+    assert not {t.trial_id for t in first} & {t.trial_id for t in second}
+
+
+def test_the_config_names_each_round_after_the_one_before(smoke_cfg):
+    from ehil.config import load_params
+
+    for cfg in (smoke_cfg, load_params()):  # the smoke profile and the default params.yaml
+        r1, r2 = cfg.train.fill_dagger, cfg.train.fill_dagger2
+        assert list(ROUNDS.values()) == ["fill_dagger", "fill_dagger2"] and "earlier_rollouts" not in r1
+        assert list(r2.earlier_rollouts) == [r1.rollouts.out_dir] and r2.rollouts.out_dir != r1.rollouts.out_dir
+        assert r2.init_from == "fill_dagger" and r2.rollouts.method == "ehil_fill_reckon"
+        assert get_method(r2.rollouts.method).networks[-1] == "fill_dagger"  # round 2 pours on round 1's network
+        assert r2.rollouts.seed_offset >= r1.rollouts.seed_offset + r1.rollouts.trials_per_scene
 
 
 def test_every_stride_th_step_and_every_step_near_full_is_kept():
@@ -91,18 +109,26 @@ def test_the_aggregated_frames_join_the_training_split_only(view_cfg, tmp_path):
     from ehil.training.data import PouringDataModule
 
     args = (view_cfg.data.target_view.out_dir, view_cfg.data.label.out_dir, "fill")
-    plain, joined = PouringDataModule(*args), PouringDataModule(*args, aggregated_dir=view_cfg.train.fill_dagger.rollouts.out_dir)
+    plain = PouringDataModule(*args)
+    joined = PouringDataModule(*args, aggregated_dirs=[view_cfg.train.fill_dagger.rollouts.out_dir])
     plain.setup(), joined.setup()
     assert len(joined.train_set) == len(plain.train_set) + 7 and len(joined.val_set) == len(plain.val_set)
     x, y = joined.train_set[len(joined.train_set) - 1]
     assert x.shape == (3, 25, 36) and float(y) == pytest.approx(0.9)
-    bad = PouringDataModule(*args, aggregated_dir=write_rollouts(tmp_path / "no_fill", 3, columns=("sample", "trial_id")))
+    # Two rounds: the demonstrations, then each round's frames, in the rounds' order.
+    two = PouringDataModule(*args, aggregated_dirs=[view_cfg.train.fill_dagger.rollouts.out_dir,
+                                                    write_rollouts(tmp_path / "round2", 4, fill=0.97)])
+    two.setup()
+    n = len(plain.train_set)
+    assert len(two.train_set) == n + 11 and len(two.val_set) == len(plain.val_set)
+    assert [round(float(two.train_set[i][1]), 2) for i in (n, n + 6, n + 7, n + 10)] == [0.9, 0.9, 0.97, 0.97]
+    bad = PouringDataModule(*args, aggregated_dirs=[write_rollouts(tmp_path / "no_fill", 3, columns=("sample", "trial_id"))])
     with pytest.raises(ValueError, match=r"no_fill/index.parquet: no column 'fill'"):
         bad.setup()
     short = write_rollouts(tmp_path / "short", 3)
     np.save(short / "frames.npy", np.zeros((2, 25, 36, 3), np.uint8))
     with pytest.raises(ValueError, match=r"short/index.parquet: its 3 rows .* do not index the 2 frames"):
-        PouringDataModule(*args, aggregated_dir=short).setup()
+        PouringDataModule(*args, aggregated_dirs=[short]).setup()
 
 
 def test_train_fill_dagger_starts_from_the_fill_network_and_keeps_its_stop(view_cfg):
@@ -135,6 +161,46 @@ def test_train_fill_dagger_starts_from_the_fill_network_and_keeps_its_stop(view_
     assert stages.run_key(fill_lr, "train_fill_dagger", "h") != stages.run_key(cfg, "train_fill_dagger", "h")
 
 
+def test_train_fill_dagger2_starts_from_round_1s_network_and_trains_on_both_rounds(view_cfg, tmp_path):
+    from ehil.models import io
+    from ehil.training import stages
+
+    cfg = OmegaConf.merge(view_cfg, {"train": {"fill_dagger2": {
+        "earlier_rollouts": [view_cfg.train.fill_dagger.rollouts.out_dir],
+        "rollouts": {"out_dir": str(write_rollouts(tmp_path / "round2", 5, fill=0.97))}}}})
+    stages.train_phase(cfg, fast_dev_run=True)
+    stages.train_state_target(cfg, fast_dev_run=True)
+    stages.train_fill(cfg, fast_dev_run=True)
+    round1, _, round1_path = stages.train_fill_dagger(cfg, fast_dev_run=True)
+    before = {k: v.clone() for k, v in round1.state_dict().items()}
+    net, trainer, path = stages.train_fill_dagger2(cfg, fast_dev_run=True)
+    assert trainer.global_step == 1 and path.parent.name == "fill_dagger2"
+    assert len(trainer.datamodule.train_set) == len(trainer.datamodule.train_set.datasets[0]) + 7 + 5
+    _, doc = io.load(path)
+    _, round1_doc = io.load(round1_path)
+    assert doc["initialised_from"] == "fill_dagger" and doc["view"] == round1_doc["view"]
+    assert (doc["retreat_fill"], doc["overshoot"]) == (round1_doc["retreat_fill"], round1_doc["overshoot"])
+    assert doc["aggregated"] == {"rounds": 2, "rollouts": 4, "frames": 12, "frames_above_top": 12,
+                                 "method": "ehil_fill_reckon"}
+    assert any(not torch.equal(net.state_dict()[k], before[k]) for k in before if before[k].dtype.is_floating_point)
+    # Its own settings and both rounds' folders are in its key alone; round 1's key does not see round 2's.
+    other = OmegaConf.merge(cfg, {"train": {"fill_dagger2": {"lr": 1.0, "earlier_rollouts": []}}})
+    for stage in ("train_fill", "train_fill_dagger"):
+        assert stages.run_key(other, stage, "h") == stages.run_key(cfg, stage, "h"), stage
+    assert stages.run_key(other, "train_fill_dagger2", "h") != stages.run_key(cfg, "train_fill_dagger2", "h")
+    assert stages.stage_dataset(cfg, "train_fill_dagger2") == stages.stage_dataset(cfg, "train_fill_dagger")
+
+
+def test_a_sweep_jobs_rounds_write_and_read_its_own_folders(smoke_cfg, tmp_path):
+    from ehil.ablation import STEPS, job_rounds
+
+    rounds = job_rounds(smoke_cfg, tmp_path / "job")
+    assert rounds == {"fill_dagger": {"rollouts": {"out_dir": str(tmp_path / "job/fill_rollouts")}},
+                      "fill_dagger2": {"rollouts": {"out_dir": str(tmp_path / "job/fill_rollouts2")},
+                                       "earlier_rollouts": [str(tmp_path / "job/fill_rollouts")]}}
+    assert set(STEPS) == set(ROUNDS) == {"aggregate_fill", "aggregate_fill2"}
+
+
 def test_train_fill_dagger_refuses_a_network_that_is_not_a_fill_network(view_cfg):
     from ehil.training import stages
 
@@ -156,6 +222,17 @@ def test_the_variant_reads_its_own_fill_network_with_the_same_stop(dagger_bundle
     assert np.array_equal(a["state_probs"], b["state_probs"]) and a["omega"] == b["omega"]  # ... the same F2, F3
     assert dagger.controller.retreat_fill == stop.controller.retreat_fill == 0.93
     assert get_method("ehil_fill_dagger").training_stages[-2:] == ("aggregate_fill", "train_fill_dagger")
+
+
+def test_the_second_round_variant_is_ehil_fill_reckon_on_its_own_network(dagger_bundle, tmp_path):
+    r2, reckon = get_method("ehil_fill_reckon_dagger2"), get_method("ehil_fill_reckon")
+    assert r2.networks == (*reckon.networks[:-1], "fill_dagger2") and r2.views == {"fill_dagger2": "target"}
+    assert r2.training_stages == (*reckon.training_stages, "aggregate_fill2", "train_fill_dagger2")
+    assert r2.controller_class is reckon.controller_class and r2.controller_settings == reckon.controller_settings
+    params = r2.params()
+    assert params["method.class"] == "EhilFillReckonDagger2" and params["method.networks"].endswith("fill_dagger2")
+    with pytest.raises(BundleError, match="fill_dagger2"):  # a bundle without its network is refused by name
+        load_bundle(dagger_bundle / "bundle", methods=["ehil_fill_reckon_dagger2"])
 
 
 def test_a_bundle_with_a_bad_fill_dagger_stop_is_refused_by_field(dagger_bundle, tmp_path):

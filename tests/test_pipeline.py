@@ -15,7 +15,7 @@ from ehil.config import compose
 
 STAGES = ("episodes", "world_failure_modes", "ingest", "ingest_target_view", "label", "train_phase", "train_state",
           "train_state_target", "train_fill", "train_action", "train_bc", "evaluate_offline", "tune_lambda", "aggregate_fill",
-          "train_fill_dagger", "evaluate_online",
+          "train_fill_dagger", "aggregate_fill2", "train_fill_dagger2", "evaluate_online",
           "export", "explain", "diagnose")
 
 
@@ -90,7 +90,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     online = yaml.safe_load((proj / "breakdowns/online.json").read_text())
     trials = pd.read_csv(proj / "data/online/trials.csv")
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
-    assert {"ehil", "bc", "ehil_fill_stall", "ehil_fill_reckon"} <= set(methods) and len(methods) == 8
+    assert {"ehil", "bc", "ehil_fill_reckon", "ehil_fill_reckon_dagger2"} <= set(methods) and len(methods) == 9
     # smoke: 1 trial per scene, seen 18 + unseen 21, every method of the bundle on the same seeds
     assert len(trials[trials.suite == "success"]) == 2 * len(methods)
     assert set(trials[trials.method == "ehil"].seed) >= set(trials[trials.method == "bc"].seed)
@@ -118,6 +118,18 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert agg["frames"] == len(rollouts) and agg["rollouts"]["trials"] == 1
     dagger = bundle.manifest["models"]["fill_dagger"]
     assert "fill_dagger.onnx" in bundle.manifest["files"] and dagger["retreat_fill"] == bundle.manifest["models"]["fill"]["retreat_fill"]
+    # the second round: ehil_fill_reckon's rollouts on round 1's network, and a network trained on both rounds
+    round2 = pd.read_parquet(proj / "data/fill_rollouts2/index.parquet")
+    assert set(round2.scene) == {18} and set(round2.trial_id.str.split("_").str[1]) == {"round2"}
+    assert not set(round2.seed) & set(rollouts.seed)
+    agg2 = yaml.safe_load((proj / "metrics/aggregate_fill2.json").read_text())
+    assert agg2["frames"] == len(round2) and agg2["rollouts"]["trials"] == 1
+    from ehil.models import io
+
+    doc = io.load(proj / "models/fill_dagger2/model.pt")[1]
+    assert doc["initialised_from"] == "fill_dagger" and doc["aggregated"]["rounds"] == 2
+    assert doc["aggregated"]["frames"] == len(rollouts) + len(round2)
+    assert "fill_dagger2.onnx" in bundle.manifest["files"]
     assert yaml.safe_load((proj / "metrics/export.json").read_text())["matches_evaluated_bundle"] is True
 
 
@@ -127,9 +139,9 @@ def test_repro_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro)
     proj, _, _, _ = repro
     ladder = yaml.safe_load((proj / "breakdowns/diagnose.json").read_text())
     rungs = ladder["rungs"]
-    assert list(rungs) == ["operator", "oracle_both", "oracle_state", "oracle_phase", "ehil", "bc", "ehil_fill_dagger",
-                           "ehil_fill_paced", "ehil_fill_reckon", "ehil_fill_stall", "ehil_fill_stop",
-                           "ehil_target_view"]
+    methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
+    assert list(rungs) == ["operator", "oracle_both", "oracle_state", "oracle_phase", "ehil", "bc",
+                           *sorted(set(methods) - {"ehil", "bc"})]
     for name, r in rungs.items():
         assert r["overall"]["trials"] == 2 and 0.0 <= r["overall"]["ci95"][0] <= r["overall"]["ci95"][1] <= 1.0
         assert r["diagnostic"] == name.startswith("oracle")
@@ -143,8 +155,7 @@ def test_repro_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro)
     assert 0.5 < ladder["slow_fill"] < 1.0
     assert (proj / "plots/diagnose_ladder.png").is_file()
     # the fill networks' closed-loop readings (a diagnostic: the truth after the pour), per method that reads one
-    assert set(ladder["fill_reading"]) <= {"ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_paced", "ehil_fill_stall",
-                                           "ehil_fill_reckon"}
+    assert set(ladder["fill_reading"]) <= {m for m in methods if m.startswith("ehil_fill_")}
     assert all(f["diagnostic"] for f in ladder["fill_reading"].values())
 
 
@@ -222,9 +233,8 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     assert "success.ehil.overall.rate" in online.data.metrics and "success.bc.unseen.trials" in online.data.metrics
     # one child run per method, its figures named as a sweep job's: they chart side by side
     per_method = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{online.info.run_id}'")
-    assert sorted(r.data.tags["method"] for r in per_method) == ["bc", "ehil", "ehil_fill_dagger", "ehil_fill_paced",
-                                                                 "ehil_fill_reckon", "ehil_fill_stall",
-                                                                 "ehil_fill_stop", "ehil_target_view"]
+    methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
+    assert sorted(r.data.tags["method"] for r in per_method) == sorted(methods) and len(methods) == 9
     for r in per_method:
         m = r.data.tags["method"]
         assert r.data.metrics["success.overall.rate"] == online.data.metrics[f"success.{m}.overall.rate"]

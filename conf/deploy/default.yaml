@@ -10,7 +10,8 @@ bundle_dir: bundle
 # ehil_fill_stop is EHIL with a stop read from the target's fill; ehil_fill_dagger the same stop with the fill
 # network after a round of data aggregation; ehil_fill_paced ehil_fill_dagger with its pouring paced by the fill;
 # ehil_fill_stall ehil_fill_paced with a stop when the fill read stops rising; ehil_fill_reckon ehil_fill_stall
-# with a stop by the fill reckoned at the rate read below 0.9 of the capacity.
+# with a stop by the fill reckoned at the rate read below 0.9 of the capacity; ehil_fill_reckon_dagger2
+# ehil_fill_reckon with the fill network after a second round of aggregation, on ehil_fill_reckon's visits.
 methods: [ehil, bc, ehil_target_view, ehil_fill_stop, ehil_fill_dagger, ehil_fill_paced, ehil_fill_stall,
-  ehil_fill_reckon]
+  ehil_fill_reckon, ehil_fill_reckon_dagger2]
 registered_model: ehil-pouring  # MLflow model registry name

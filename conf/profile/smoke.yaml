@@ -34,7 +34,12 @@ train:
     bc: 1
     fill: 1
     fill_dagger: 1
+    fill_dagger2: 1
   fill_dagger:
+    rollouts:
+      scenes: [18]
+      trials_per_scene: 1
+  fill_dagger2:
     rollouts:
       scenes: [18]
       trials_per_scene: 1

@@ -20,6 +20,7 @@ epochs:
   bc: 6
   fill: 6  # the fill network (method ehil_fill_stop), from the target-view F2's trunk
   fill_dagger: 2  # the fill network again after a round of aggregation (method ehil_fill_dagger), from fill's weights
+  fill_dagger2: 2  # and after a second round (method ehil_fill_reckon_dagger2), from fill_dagger's, as many as round 1
 bc_horizon_s: 0.4  # BC's target: the tilt this far ahead (the tilt now is visible; the next pose is the action)
 action_phases: [1, 2]  # F3 acts in pouring and slowing down (Algorithm 2); approach/leave use fixed velocities
 fill:  # stage train_fill: the fill network of method ehil_fill_stop (V / V_all from the target's view)
@@ -45,3 +46,16 @@ fill_dagger:  # stages aggregate_fill and train_fill_dagger: a round of data agg
     seed_offset: 500  # world seeds seed + 100 scene + 500 + i: no suite's (they use offsets below 100)
     keep_stride: 4  # every 4th step, as train_fill's frame_stride ...
     keep_above: 0.8  # ... and every step at least this full (train.fill.top_fill: where the stop is decided)
+fill_dagger2:  # stages aggregate_fill2 and train_fill_dagger2: a second round of aggregation (method ehil_fill_reckon_dagger2)
+  init_from: fill_dagger  # it starts as round 1's network ...
+  lr: 1.0e-4  # ... at round 1's rate, on the demonstrations and every round's frames (DAgger keeps them all)
+  earlier_rollouts:
+    - ${train.fill_dagger.rollouts.out_dir}
+  rollouts:  # stage aggregate_fill2: as round 1's, with the controller that pours best on round 1's network
+    out_dir: data/fill_rollouts2
+    method: ehil_fill_reckon
+    scenes: ${data.label.train_scenes}
+    trials_per_scene: 4
+    seed_offset: 600  # world seeds seed + 100 scene + 600 + i: neither round 1's (500-503) nor a suite's
+    keep_stride: 4
+    keep_above: 0.8

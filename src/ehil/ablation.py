@@ -12,6 +12,7 @@ labelled dataset the DVC pipeline made (data.ingest.out_dir, data.label.out_dir)
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -19,7 +20,7 @@ import mlflow
 from omegaconf import DictConfig, OmegaConf
 
 from ehil.config import paths
-from ehil.evaluation.aggregate import aggregate_round
+from ehil.evaluation.aggregate import ROUNDS, aggregate_round
 from ehil.evaluation.lambda_tuning import tune_and_write
 from ehil.evaluation.offline import evaluate_offline
 from ehil.evaluation.online import evaluate_models, method_figures, plan_trials, summarise
@@ -36,15 +37,27 @@ def closed_loop(cfg: DictConfig, method, p: dict, out_dir: Path) -> dict:
     return summarise(records)
 
 
-def aggregate(cfg: DictConfig, p: dict) -> None:
-    """Stage aggregate_fill's round inside a job (method ehil_fill_dagger), with the lambda tuned for
-    the job's networks (tune_lambda reads F1 and F2 alone, which are trained by then)."""
+def aggregate(cfg: DictConfig, p: dict, network: str) -> None:
+    """A round of aggregation (stage aggregate_fill or aggregate_fill2) inside a job, with the lambda
+    tuned for the job's networks (tune_lambda reads F1 and F2 alone, which are trained by then)."""
     tune_and_write(cfg, p["models"])
-    _, _, summary = aggregate_round(cfg, p["models"], p["labels"], progress=False)
+    _, _, summary = aggregate_round(cfg, p["models"], p["labels"], network, progress=False)
     mlflow.log_metrics(numbers(summary))
 
 
-STEPS = {"aggregate_fill": aggregate}  # a method's training steps that are not trainings
+# A method's training steps that are not trainings: the rounds of aggregation.
+STEPS = {stage: functools.partial(aggregate, network=network) for stage, network in ROUNDS.items()}
+
+
+def job_rounds(cfg: DictConfig, out_dir: Path) -> dict:
+    """Every round's rollouts in the job's folder (``train.<network>``), each round after the first
+    training on the job's earlier rounds, as the pipeline's rounds do on its own."""
+    rounds, folders = {}, []
+    for network in ROUNDS.values():
+        folder = str(out_dir / Path(cfg.train[network].rollouts.out_dir).name)
+        rounds[network] = {"rollouts": {"out_dir": folder}, **({"earlier_rollouts": list(folders)} if folders else {})}
+        folders.append(folder)
+    return rounds
 
 
 def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
@@ -58,8 +71,7 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
     method = get_method(str(cfg.method.name))
     logged = cfg
     cfg = OmegaConf.merge(cfg, {"train": {"out_dir": str(out_dir / "models"),
-                                          "checkpoints_dir": str(out_dir / "checkpoints"),
-                                          "fill_dagger": {"rollouts": {"out_dir": str(out_dir / "fill_rollouts")}}}})
+                                          "checkpoints_dir": str(out_dir / "checkpoints"), **job_rounds(cfg, out_dir)}})
     p = paths(cfg)
     read = data_hash(cfg)
     with stage_run(f"experiment {method.name} seed={cfg.seed}", logged, read) as run:

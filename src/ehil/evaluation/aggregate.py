@@ -32,13 +32,19 @@ from ehil.vocabulary import crop_view, on_stride
 SUITE = "aggregate"
 
 
-def plan_rollouts(scenes, trials_per_scene: int, seed: int, seed_offset: int, method: str) -> list[Trial]:
+# The rounds of aggregation: stage -> the fill network it aggregates for, whose config node
+# train.<network> says the rollouts (and, from the second round on, the earlier rounds' folders).
+ROUNDS = {"aggregate_fill": "fill_dagger", "aggregate_fill2": "fill_dagger2"}
+
+
+def plan_rollouts(scenes, trials_per_scene: int, seed: int, seed_offset: int, method: str,
+                  round_number: int = 1) -> list[Trial]:
     """The rollouts of one round: ``trials_per_scene`` pours per scene, each with its own world seed
     ``seed + 100 scene + seed_offset + i`` (the suites use offsets below 100, so no rollout shares
-    a trial with an evaluation)."""
+    a trial with an evaluation; each round has its own offset)."""
     if int(seed_offset) < 100:
         raise ValueError(f"seed_offset {seed_offset}: offsets below 100 are the evaluation suites' world seeds")
-    return [Trial(SUITE, "round1", int(s), int(seed) + 100 * int(s) + int(seed_offset) + i, method)
+    return [Trial(SUITE, f"round{int(round_number)}", int(s), int(seed) + 100 * int(s) + int(seed_offset) + i, method)
             for s in scenes for i in range(int(trials_per_scene))]
 
 
@@ -101,10 +107,12 @@ def summarise(records: pd.DataFrame, index: pd.DataFrame, top: float) -> dict:
             "reading_mae_pts_above_top": float(err.abs().mean()) if len(hi) else float("nan")}
 
 
-def aggregate_round(cfg, models_dir, labels_dir, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
-    """One round (``train.fill_dagger.rollouts``): a bundle of the rollouts' method exported from
-    ``models_dir`` by the `export` stage's code (with the tuned lambda), its rollouts on the
-    configured scenes, the kept views written to ``out_dir``. Returns records, index and summary."""
+def aggregate_round(cfg, models_dir, labels_dir, network: str = "fill_dagger",
+                    progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
+    """One round (``train.<network>.rollouts``; its number: one more than its ``earlier_rollouts``):
+    a bundle of the rollouts' method exported from ``models_dir`` by the `export` stage's code (with
+    the tuned lambda), its rollouts on the configured scenes, the kept views written to
+    ``out_dir``. Returns records, index and summary."""
     import tempfile
 
     from ehil.config import to_dict
@@ -114,13 +122,16 @@ def aggregate_round(cfg, models_dir, labels_dir, progress: bool = True) -> tuple
     from ehil.policy.methods import get_method
     from ehil.sim.world import PhysicsConfig
 
-    r = cfg.train.fill_dagger.rollouts
+    node = cfg.train[network]
+    r = node.rollouts
     method = get_method(str(r.method))
     views = set(method.views.values())
     if len(views) != 1:
-        raise ValueError(f"train.fill_dagger.rollouts.method: {method.name!r} reads views {sorted(views)}, expected one "
+        raise ValueError(f"train.{network}.rollouts.method: {method.name!r} reads views {sorted(views)}, expected one "
                          f"(the fill network's)")
-    trials = plan_rollouts(r.scenes, int(r.trials_per_scene), int(cfg.seed), int(r.seed_offset), method.name)
+    round_number = 1 + len(node.get("earlier_rollouts") or ())
+    trials = plan_rollouts(r.scenes, int(r.trials_per_scene), int(cfg.seed), int(r.seed_offset), method.name,
+                           round_number)
     limits = limits_from_labels(labels_dir, cfg.deploy.alpha_quantile)
     with tempfile.TemporaryDirectory() as tmp:
         write_bundle(tmp, models_dir, limits, read_tuned_lambda(models_dir), cfg.data.ingest.resolution,
@@ -128,4 +139,5 @@ def aggregate_round(cfg, models_dir, labels_dir, progress: bool = True) -> tuple
         records, index = collect(tmp, trials, r.out_dir, views.pop(), int(r.keep_stride), float(r.keep_above),
                                  PhysicsConfig(**to_dict(cfg.world.physics)), cfg.world.resolution,
                                  int(cfg.evaluate.workers), progress)
-    return records, index, {"method": method.name, **summarise(records, index, float(cfg.train.fill.top_fill))}
+    return records, index, {"method": method.name, "round": round_number,
+                            **summarise(records, index, float(cfg.train.fill.top_fill))}

@@ -480,6 +480,23 @@ class EhilFillReckon(EhilFillStall):
     }
 
 
+class EhilFillReckonDagger2(EhilFillReckon):
+    """``ehil_fill_reckon`` with its fill network after a second round of data aggregation
+    (DAgger): stage aggregate_fill2 runs ehil_fill_reckon on the training scenes and keeps the
+    target's view of every state it visits, labelled with the true fill; stage train_fill_dagger2
+    trains round 1's network on those, round 1's and the demonstrations. DAgger's next round
+    (issue 12: rate against rounds): round 1 kept the states ehil_fill_stop visited on train_fill's
+    network (57 of its 80 rollouts poured, 15 overflowed); the controller now deployed stops by
+    other rules on another network, so it visits other states, near the brim most of all, where the
+    network read small bowls low. The rules and their settings are ehil_fill_reckon's."""
+
+    name = "ehil_fill_reckon_dagger2"
+    fill_network = "fill_dagger2"
+    networks = (*Ehil.networks, "fill_dagger2")
+    training_stages = (*EhilFillDagger.training_stages, "aggregate_fill2", "train_fill_dagger2")
+    views = {"fill_dagger2": "target"}
+
+
 METHODS: dict[str, Method] = {}
 
 
@@ -499,6 +516,7 @@ register(EhilFillDagger())
 register(EhilFillPaced())
 register(EhilFillStall())
 register(EhilFillReckon())
+register(EhilFillReckonDagger2())
 
 
 def networks_of(methods) -> list[str]:

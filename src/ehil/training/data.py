@@ -58,9 +58,10 @@ class FrameDataset(Dataset):
 class PouringDataModule(L.LightningDataModule):
     def __init__(self, dataset_dir, labels_dir, target: str, batch_size: int = 64, num_workers: int = 0,
                  frame_stride: int = 1, augment: dict | None = None, phases=None, seed: int = 0,
-                 val_split: str = "test", horizon_frames: int = 0, aggregated_dir=None):
-        """``aggregated_dir``: frames the controller visited in the world (``ehil.evaluation.aggregate``:
-        frames.npy and index.parquet with a ``target`` column), added to the training split whole."""
+                 val_split: str = "test", horizon_frames: int = 0, aggregated_dirs=()):
+        """``aggregated_dirs``: folders of frames a controller visited in the world, one per round of
+        aggregation (``ehil.evaluation.aggregate``: frames.npy and index.parquet with a ``target``
+        column), each added to the training split whole, in order."""
         super().__init__()
         if target not in TARGETS:
             raise ValueError(f"target {target!r} is not one of {TARGETS}")
@@ -73,7 +74,7 @@ class PouringDataModule(L.LightningDataModule):
         self.seed = int(seed)
         self.val_split = val_split
         self.horizon_frames = int(horizon_frames)
-        self.aggregated_dir = None if aggregated_dir is None else Path(aggregated_dir)
+        self.aggregated_dirs = [Path(d) for d in aggregated_dirs]
         # The shuffling order: one generator for the whole training, so a resumed run can restore it.
         self.generator = torch.Generator().manual_seed(self.seed)
 
@@ -99,24 +100,24 @@ class PouringDataModule(L.LightningDataModule):
         dtype = np.int64 if self.target in ("phase", "state") else np.float32
         return FrameDataset(frames, rows[self.target].to_numpy(dtype=dtype), augment)
 
-    def aggregated(self) -> FrameDataset:
-        """The aggregated frames with their ``target`` labels; a folder without them fails by name."""
-        index_path = self.aggregated_dir / "index.parquet"
+    def aggregated(self, folder: Path) -> FrameDataset:
+        """One folder's aggregated frames with their ``target`` labels; a folder without them fails by name."""
+        index_path = folder / "index.parquet"
         index = pd.read_parquet(index_path)
         if self.target not in index:
             raise ValueError(f"{index_path}: no column {self.target!r} (the aggregated frames' labels)")
-        frames = load_frames(self.aggregated_dir)
+        frames = load_frames(folder)
         if len(frames) != len(index) or not index["sample"].equals(pd.Series(np.arange(len(index)), name="sample")):
             raise ValueError(f"{index_path}: its {len(index)} rows (column 'sample') do not index the "
-                             f"{len(frames)} frames of {self.aggregated_dir / 'frames.npy'} in order")
+                             f"{len(frames)} frames of {folder / 'frames.npy'} in order")
         dtype = np.int64 if self.target in ("phase", "state") else np.float32
         return FrameDataset(np.array(frames), index[self.target].to_numpy(dtype=dtype), self.augment)
 
     def setup(self, stage: str | None = None) -> None:
         if not hasattr(self, "train_set"):
             self.train_set = self._dataset("train", self.frame_stride, self.augment)
-            if self.aggregated_dir is not None:
-                self.train_set = ConcatDataset([self.train_set, self.aggregated()])
+            if self.aggregated_dirs:
+                self.train_set = ConcatDataset([self.train_set, *map(self.aggregated, self.aggregated_dirs)])
             self.val_set = self._dataset(self.val_split, self.frame_stride, None)
 
     def train_dataloader(self):

@@ -74,9 +74,11 @@ def run_key(cfg, stage: str, data_hash: str) -> str:
     return hashlib.md5(blob.encode()).hexdigest()[:12]
 
 
-VIEW_STAGES = ("train_state_target", "train_fill", "train_fill_dagger")  # the trainings that read the target's view
+# The trainings that read the target's view.
+VIEW_STAGES = ("train_state_target", "train_fill", "train_fill_dagger", "train_fill_dagger2")
 # train.<key> -> the trainings that read it (the fill network's round of aggregation starts from it)
-OWN_SETTINGS = {"fill": ("train_fill", "train_fill_dagger"), "fill_dagger": ("train_fill_dagger",)}
+OWN_SETTINGS = {"fill": ("train_fill", "train_fill_dagger", "train_fill_dagger2"), "fill_dagger": ("train_fill_dagger",),
+                "fill_dagger2": ("train_fill_dagger2",)}
 
 
 def bc_horizon_frames(cfg) -> int:
@@ -249,6 +251,41 @@ def train_fill(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run
     return net, trainer, path
 
 
+def _train_fill_round(cfg, network: str, data_hash: str, run_id: str | None, fast_dev_run: bool):
+    """A round of data aggregation's training (config ``train.<network>``): the network named by
+    ``init_from`` trained on the demonstrations' frames and on every round's aggregated frames
+    (``earlier_rollouts``, then this round's ``rollouts.out_dir``), saved as ``network``."""
+    f, d = cfg.train.fill, cfg.train[network]
+    stage = f"train_{network}"
+    dataset = stage_dataset(cfg, stage)
+    check_aligned(paths(cfg)["dataset"], dataset)
+    folders = [Path(p) for p in (*(d.get("earlier_rollouts") or ()), d.rollouts.out_dir)]
+    init_path = model_path(cfg, str(d.init_from))
+    net, doc = io.load(init_path)
+    if doc.get("kind") != "fill" or not doc.get("view"):
+        raise ValueError(f"{init_path}: a {doc.get('kind')!r} network; train.{network}.init_from must name a fill "
+                         f"network trained on the target's view")
+    net.train()  # io.load gives it in eval mode, and Lightning keeps the mode it finds (batch norm's statistics)
+    t = cfg.train
+    data = PouringDataModule(dataset, paths(cfg)["labels"], "fill", t.batch_size, t.num_workers, int(f.frame_stride),
+                             fill_augment(cfg), None, int(cfg.seed), aggregated_dirs=folders)
+    module = FillModule(net, float(d.lr), float(t.weight_decay), str(t.lr_schedule), float(f.top_fill),
+                        float(f.top_weight))
+    # The rollouts are part of what it read: new ones (another fill network's) start a new run.
+    read = f"{data_hash}+{digest_files([p / name for p in folders for name in ('index.parquet', 'frames.npy')])}"
+    trainer = fit(cfg, stage, module, data, t.epochs[network], read, run_id, fast_dev_run)
+    indexes = [pd.read_parquet(p / "index.parquet", columns=["trial_id", "fill"]) for p in folders]
+    index = pd.concat(indexes)
+    keep = ("view", "retreat_fill", "overshoot", "consecutive_frames")
+    path = save_model(model_path(cfg, network), net, "fill", cfg, **{k: doc[k] for k in keep},
+                      initialised_from=str(d.init_from), aggregated={
+                          "rounds": len(folders), "rollouts": sum(int(i.trial_id.nunique()) for i in indexes),
+                          "frames": int(len(index)),
+                          "frames_above_top": int((index.fill >= float(f.top_fill)).sum()),
+                          "method": str(d.rollouts.method)})
+    return net, trainer, path
+
+
 @seeded
 def train_fill_dagger(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
     """The fill network after one round of data aggregation (method ehil_fill_dagger): it starts as
@@ -256,32 +293,17 @@ def train_fill_dagger(cfg, data_hash: str = "", run_id: str | None = None, fast_
     visited in the world (stage aggregate_fill), each labelled with its true fill. Its stop is the
     demonstrators' (``retreat_fill``, ``overshoot`` of train_fill's document): what the operator
     slowed down for does not change with the robot's frames."""
-    f, d = cfg.train.fill, cfg.train.fill_dagger
-    dataset = stage_dataset(cfg, "train_fill_dagger")
-    check_aligned(paths(cfg)["dataset"], dataset)
-    rollouts = Path(d.rollouts.out_dir)
-    init_path = model_path(cfg, str(d.init_from))
-    net, doc = io.load(init_path)
-    if doc.get("kind") != "fill" or not doc.get("view"):
-        raise ValueError(f"{init_path}: a {doc.get('kind')!r} network; train.fill_dagger.init_from must name a fill "
-                         f"network trained on the target's view (fill)")
-    net.train()  # io.load gives it in eval mode, and Lightning keeps the mode it finds (batch norm's statistics)
-    t = cfg.train
-    data = PouringDataModule(dataset, paths(cfg)["labels"], "fill", t.batch_size, t.num_workers, int(f.frame_stride),
-                             fill_augment(cfg), None, int(cfg.seed), aggregated_dir=rollouts)
-    module = FillModule(net, float(d.lr), float(t.weight_decay), str(t.lr_schedule), float(f.top_fill),
-                        float(f.top_weight))
-    # The rollouts are part of what it read: new ones (another fill network's) start a new run.
-    read = f"{data_hash}+{digest_files([rollouts / 'index.parquet', rollouts / 'frames.npy'])}"
-    trainer = fit(cfg, "train_fill_dagger", module, data, t.epochs.fill_dagger, read, run_id, fast_dev_run)
-    index = pd.read_parquet(rollouts / "index.parquet", columns=["trial_id", "fill"])
-    keep = ("view", "retreat_fill", "overshoot", "consecutive_frames")
-    path = save_model(model_path(cfg, "fill_dagger"), net, "fill", cfg, **{k: doc[k] for k in keep},
-                      initialised_from=str(d.init_from), aggregated={
-                          "rounds": 1, "rollouts": int(index.trial_id.nunique()), "frames": int(len(index)),
-                          "frames_above_top": int((index.fill >= float(f.top_fill)).sum()),
-                          "method": str(d.rollouts.method)})
-    return net, trainer, path
+    return _train_fill_round(cfg, "fill_dagger", data_hash, run_id, fast_dev_run)
+
+
+@seeded
+def train_fill_dagger2(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    """The fill network after a second round (method ehil_fill_reckon_dagger2): round 1's network
+    trained on the demonstrations' frames and on both rounds' frames, the second round's being the
+    states ehil_fill_reckon visited on round 1's network (stage aggregate_fill2). DAgger's next
+    round: the learner's better controller reaches states the first round's seldom did (pours that
+    stop near the brim, not past it), and every round's data stays in the set."""
+    return _train_fill_round(cfg, "fill_dagger2", data_hash, run_id, fast_dev_run)
 
 
 def action_features(cfg, state_net, split: str, stride: int):
@@ -324,4 +346,5 @@ def train_bc(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: 
 
 
 STAGES = {"train_phase": train_phase, "train_state": train_state, "train_action": train_action, "train_bc": train_bc,
-          "train_state_target": train_state_target, "train_fill": train_fill, "train_fill_dagger": train_fill_dagger}
+          "train_state_target": train_state_target, "train_fill": train_fill, "train_fill_dagger": train_fill_dagger,
+          "train_fill_dagger2": train_fill_dagger2}

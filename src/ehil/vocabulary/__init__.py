@@ -33,8 +33,9 @@ PIXEL_MEAN, PIXEL_STD = 0.5, 0.25
 # The trained networks, one folder each under the models directory (train.out_dir). state_target is
 # F2 reading the target's view (crop_view) instead of the whole frame (method ehil_target_view); fill
 # reads the target's fill V / V_all from the same view (method ehil_fill_stop); fill_dagger is that
-# network after a round of data aggregation (method ehil_fill_dagger).
-NETWORKS = ("phase", "state", "action", "bc", "state_target", "fill", "fill_dagger")
+# network after a round of data aggregation (method ehil_fill_dagger), fill_dagger2 after a second
+# round on ehil_fill_reckon's visits (method ehil_fill_reckon_dagger2).
+NETWORKS = ("phase", "state", "action", "bc", "state_target", "fill", "fill_dagger", "fill_dagger2")
 
 
 def crop_view(image, box):
