@@ -62,7 +62,8 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)  # one core, as a robot's control process would get (the runtime's ONNX Runtime: 1 thread)
     print(f"onnxruntime {onnxruntime.__version__}, 1 thread; latency of Runtime.step(frame) per control step")
-    print(f"{'profile':<8} {'method':<16} {'camera':>9} {'network':>9} {'median ms':>10} {'p99 ms':>8} {'steps':>6}")
+    mw = max(map(len, METHODS))
+    print(f"{'profile':<8} {'method':<{mw}} {'camera':>9} {'network':>9} {'median ms':>10} {'p99 ms':>8} {'steps':>6}")
     rng = np.random.default_rng(0)
     figures = {}
     for profile in args.profiles.split(","):
@@ -80,7 +81,7 @@ def main() -> None:
                     t0 = time.perf_counter()
                     rt.step(frames[i % 16])
                     times.append(1e3 * (time.perf_counter() - t0))
-                print(f"{profile:<8} {method:<16} {cw:>4}x{ch:<4} {w:>4}x{h:<4} {np.median(times):>10.2f} "
+                print(f"{profile:<8} {method:<{mw}} {cw:>4}x{ch:<4} {w:>4}x{h:<4} {np.median(times):>10.2f} "
                       f"{np.percentile(times, 99):>8.2f} {steps:>6}")
                 figures[f"{profile}_{method}"] = {"median_ms": round(float(np.median(times)), 3),
                                                   "p99_ms": round(float(np.percentile(times, 99)), 3), "steps": steps}
