@@ -131,6 +131,16 @@ def test_the_aggregated_frames_join_the_training_split_only(view_cfg, tmp_path):
         PouringDataModule(*args, aggregated_dirs=[short]).setup()
 
 
+def train_fill_and_what_it_starts_from(cfg):
+    """F1, the target-view F2 and the fill network, one step each (the fill network starts from F2's trunk)."""
+    from ehil.training import stages
+
+    stages.train_phase(cfg, fast_dev_run=True)
+    stages.train_state_target(cfg, fast_dev_run=True)
+    fill, _, fill_path = stages.train_fill(cfg, fast_dev_run=True)
+    return fill, fill_path
+
+
 def test_train_fill_dagger_starts_from_the_fill_network_and_keeps_its_stop(view_cfg):
     from ehil.models import io
     from ehil.training import stages
@@ -138,9 +148,7 @@ def test_train_fill_dagger_starts_from_the_fill_network_and_keeps_its_stop(view_
     cfg = view_cfg
     with pytest.raises(FileNotFoundError, match="fill/model.pt"):
         stages.train_fill_dagger(cfg, fast_dev_run=True)  # it starts from train_fill's network
-    stages.train_phase(cfg, fast_dev_run=True)
-    stages.train_state_target(cfg, fast_dev_run=True)
-    fill, _, fill_path = stages.train_fill(cfg, fast_dev_run=True)
+    fill, fill_path = train_fill_and_what_it_starts_from(cfg)
     before = {k: v.clone() for k, v in fill.state_dict().items()}
     net, trainer, path = stages.train_fill_dagger(cfg, fast_dev_run=True)
     assert trainer.global_step == 1 and path.parent.name == "fill_dagger"
@@ -168,9 +176,7 @@ def test_train_fill_dagger2_starts_from_round_1s_network_and_trains_on_both_roun
     cfg = OmegaConf.merge(view_cfg, {"train": {"fill_dagger2": {
         "earlier_rollouts": [view_cfg.train.fill_dagger.rollouts.out_dir],
         "rollouts": {"out_dir": str(write_rollouts(tmp_path / "round2", 5, fill=0.97))}}}})
-    stages.train_phase(cfg, fast_dev_run=True)
-    stages.train_state_target(cfg, fast_dev_run=True)
-    stages.train_fill(cfg, fast_dev_run=True)
+    train_fill_and_what_it_starts_from(cfg)
     round1, _, round1_path = stages.train_fill_dagger(cfg, fast_dev_run=True)
     before = {k: v.clone() for k, v in round1.state_dict().items()}
     net, trainer, path = stages.train_fill_dagger2(cfg, fast_dev_run=True)
