@@ -524,7 +524,7 @@ stages:
       - metrics/aggregate_fill2.json:
           cache: false
 
-  train_fill_dagger2:  # round 1's fill network trained on the demonstrations and both rounds' frames (ehil_fill_reckon_dagger2)
+  train_fill_dagger2:  # round 1's fill network trained on the demonstrations and both rounds' frames
     cmd: python pipelines/train_fill_dagger2.py
     deps:
       - pipelines/train_fill_dagger2.py

@@ -46,7 +46,7 @@ fill_dagger:  # stages aggregate_fill and train_fill_dagger: a round of data agg
     seed_offset: 500  # world seeds seed + 100 scene + 500 + i: no suite's (they use offsets below 100)
     keep_stride: 4  # every 4th step, as train_fill's frame_stride ...
     keep_above: 0.8  # ... and every step at least this full (train.fill.top_fill: where the stop is decided)
-fill_dagger2:  # stages aggregate_fill2 and train_fill_dagger2: a second round of aggregation (method ehil_fill_reckon_dagger2)
+fill_dagger2:  # stages aggregate_fill2 and train_fill_dagger2: a second round (method ehil_fill_reckon_dagger2)
   init_from: fill_dagger  # it starts as round 1's network ...
   lr: 1.0e-4  # ... at round 1's rate, on the demonstrations and every round's frames (DAgger keeps them all)
   earlier_rollouts:
