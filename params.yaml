@@ -281,6 +281,7 @@ deploy:
   - ehil_fill_stall
   - ehil_fill_reckon
   - ehil_fill_reckon_dagger2
+  - ehil_fill_lead
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online

@@ -143,11 +143,64 @@ def test_the_reckoned_stop_needs_a_rising_line_of_band_readings():
     assert not any(r.startswith("reckoned") for r in d.rules)
 
 
+def _stop_fill(ctl, per_frame: float, start: float = 0.3) -> float:
+    """The reading at which ``ctl`` slows down when the reading rises ``per_frame`` a frame from ``start``."""
+    ctl.reset()
+    for i in range(400):
+        f = start + per_frame * i
+        d = ctl.decide(*POURING, 0.3, f)
+        if d.phase == 2:
+            return f, d
+    raise AssertionError("never slowed down")
+
+
+def test_the_lead_stop_counts_what_a_faster_stream_brings_after_the_stop():
+    """Table IV's C7: a small target under a large source fills twice as fast as the demonstrations
+    did, and the drink still to come after a stop at the demonstrators' fill runs over the brim.
+    The lead stop slows down where the fill and what the band's rate brings in lead_s reach the
+    demonstrators' final fill (0.93 + 0.03); at their own rate it stops where the fill stop does."""
+    lead, reckon = paced(reckon_frames=25, lead_s=0.28), paced(reckon_frames=25)
+    fast = 0.22 / 25  # 0.22 of the capacity a second
+    f_lead, d = _stop_fill(lead, fast)
+    f_reckon, _ = _stop_fill(reckon, fast)
+    assert f_lead == pytest.approx(0.96 - 0.22 * 0.28, abs=fast) and f_reckon >= 0.93
+    assert d.state == N and d.rules[0].startswith("lead: the fill") and "to come in 0.28 s" in d.rules[0]
+    demos = 0.115 / 25  # the demonstrators' rate when they began to slow down
+    f_lead, _ = _stop_fill(lead, demos)
+    f_reckon, _ = _stop_fill(reckon, demos)
+    assert abs(f_lead - f_reckon) <= 2 * demos  # at their rate, the fill stop's place
+    lead.reset(s_goal=6)  # a goal below full: the final fill is the goal, 0.75
+    for i in range(200):
+        f = 0.3 + fast * i
+        if lead.decide(*POURING, 0.3, f).phase == 2:
+            break
+    assert f == pytest.approx(0.75 - 0.22 * 0.28, abs=fast)
+
+
+def test_the_lead_stop_needs_the_bands_line():
+    lead = paced(reckon_frames=25, lead_s=0.28)
+    lead.reset()
+    for f in [0.2] * 30 + [0.5] * 10:  # below the band, then too few band readings: no rate to lead by
+        d = lead.decide(*POURING, 0.3, f)
+    assert d.phase == 1 and not any(r.startswith("lead") for r in d.rules)
+
+
 @pytest.mark.parametrize("kwargs", [{"margin": -0.1}, {"margin": 1.0}, {"stall_frames": -1}, {"stall_rise": 0.0},
-                                    {"stall_after": 1.5}, {"reckon_frames": 1}, {"reckon_band": (0.9, 0.3)}])
+                                    {"stall_after": 1.5}, {"reckon_frames": 1}, {"reckon_band": (0.9, 0.3)},
+                                    {"lead_s": -0.1}, {"lead_s": 0.28, "reckon_frames": 0}])
 def test_impossible_settings_are_refused(kwargs):
     with pytest.raises(ValueError, match=next(iter(kwargs))):
         paced(**kwargs)
+
+
+def test_ehil_fill_lead_is_ehil_fill_reckon_dagger2_with_the_lead_stop():
+    from ehil.policy.methods import get_method
+
+    lead, r2 = get_method("ehil_fill_lead"), get_method("ehil_fill_reckon_dagger2")
+    assert lead.networks == r2.networks and lead.training_stages == r2.training_stages and lead.views == r2.views
+    changed = {k for k in lead.controller_settings if lead.controller_settings[k] != r2.controller_settings.get(k)}
+    assert changed == {"lead_s", "stall_above"}
+    assert lead.params()["method.controller.lead_s"] == 0.28
 
 
 weird = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-2, 2))

@@ -11,7 +11,8 @@ bundle_dir: bundle
 # network after a round of data aggregation; ehil_fill_paced ehil_fill_dagger with its pouring paced by the fill;
 # ehil_fill_stall ehil_fill_paced with a stop when the fill read stops rising; ehil_fill_reckon ehil_fill_stall
 # with a stop by the fill reckoned at the rate read below 0.9 of the capacity; ehil_fill_reckon_dagger2
-# ehil_fill_reckon with the fill network after a second round of aggregation, on ehil_fill_reckon's visits.
+# ehil_fill_reckon with the fill network after a second round of aggregation, on ehil_fill_reckon's visits;
+# ehil_fill_lead ehil_fill_reckon_dagger2 with a stop that counts the drink still to come at the rate read.
 methods: [ehil, bc, ehil_target_view, ehil_fill_stop, ehil_fill_dagger, ehil_fill_paced, ehil_fill_stall,
-  ehil_fill_reckon, ehil_fill_reckon_dagger2]
+  ehil_fill_reckon, ehil_fill_reckon_dagger2, ehil_fill_lead]
 registered_model: ehil-pouring  # MLflow model registry name

@@ -278,6 +278,12 @@ class FillPacedController(FillStopController):
     band, the fill reckoned along that line from the band's readings, not the reading itself,
     is what reaches ``stop_fill``. A constant-rate (dead-reckoning) estimate of what the reading no
     longer shows: the robot's stream changes little over the last second of a pour.
+    With ``lead_s`` > 0 and ``reckon_frames`` > 0, one more (the lead stop): while pouring, the fill
+    (reckoned above the band, read within it) plus what the band's rate brings in ``lead_s`` more,
+    the drink still to arrive after the stop, is what reaches the demonstrators' final fill,
+    ``stop_fill + overshoot``. At the demonstrators' own rate it stops where the fill stop does
+    (``lead_s`` is what arrived after they began to slow down over their rate then); a faster
+    stream, of a small target under a large source, stops earlier by what it brings more.
     Not the paper's: issue 12's diagnosis found F1 and F2 read a target that is not empty at the
     start as full (the demonstrations show drink in the target only at their end), so the robot
     never poured (Table IV, C1), and F1 slowed down early on seen scenes (underfills); and that
@@ -289,7 +295,8 @@ class FillPacedController(FillStopController):
     def __init__(self, limits: SafetyLimits, lam: float, fps: int = FPS, s_goal: int | None = None,
                  retreat_fill: float = 0.93, overshoot: float = 0.03, frames: int = 2, margin: float = 0.05,
                  stall_frames: int = 0, stall_rise: float = 0.01, stall_after: float = 0.05,
-                 stall_above: float = 0.5, reckon_frames: int = 0, reckon_band: tuple = (0.3, 0.9)):
+                 stall_above: float = 0.5, reckon_frames: int = 0, reckon_band: tuple = (0.3, 0.9),
+                 lead_s: float = 0.0):
         if not 0.0 <= margin < 1.0:
             raise ValueError(f"margin {margin} must lie in [0, 1): a fraction of the capacity below the stop")
         fractions = 0.0 < stall_rise < 1.0 and 0.0 <= stall_after < 1.0 and 0.0 <= stall_above < 1.0
@@ -301,7 +308,10 @@ class FillPacedController(FillStopController):
         if int(reckon_frames) < 0 or (int(reckon_frames) and int(reckon_frames) < 2) or not 0.0 <= lo < hi <= 1.0:
             raise ValueError(f"reckon_frames {reckon_frames} must be 0 (no reckoned stop) or >= 2 (a line's "
                              f"readings), and reckon_band {tuple(reckon_band)} fractions 0 <= low < high <= 1")
-        self.reckon_frames, self.reckon_band = int(reckon_frames), (lo, hi)
+        if not 0.0 <= float(lead_s) <= 5.0 or (float(lead_s) > 0.0 and not int(reckon_frames)):
+            raise ValueError(f"lead_s {lead_s} must lie in [0, 5] seconds (0: no lead stop), and a lead stop needs "
+                             f"reckon_frames (the band's rate)")
+        self.reckon_frames, self.reckon_band, self.lead_s = int(reckon_frames), (lo, hi), float(lead_s)
         self.margin = float(margin)
         self.stall_frames, self.stall_rise = int(stall_frames), float(stall_rise)
         self.stall_after, self.stall_above = float(stall_after), float(stall_above)
@@ -320,22 +330,22 @@ class FillPacedController(FillStopController):
         last, before, first = np.mean(r[-k:]), np.mean(r[-2 * k:-k]), np.mean(r[:k])
         return bool(last - first >= self.stall_after and last - before < self.stall_rise)
 
-    def _reckoned(self, step: int, f: float) -> float | None:
-        """The fill reckoned at ``step`` along the line through the last ``reckon_frames`` band
-        readings, once the reading ``f`` is above the band; None before (or with no rise to reckon)."""
+    def _reckoned(self, step: int, f: float) -> tuple[float | None, float | None]:
+        """(the fill reckoned at ``step`` along the line through the last ``reckon_frames`` band
+        readings once the reading ``f`` is above the band, else None; that line's rate per step,
+        None with too few band readings or no rise)."""
         k, (lo, hi) = self.reckon_frames, self.reckon_band
         if not k:
-            return None
+            return None, None
         if lo <= f <= hi:
             self.band_readings.append((step, f))
-            return None
-        if f < hi or len(self.band_readings) < k:
-            return None
+        if f < lo or len(self.band_readings) < k or (f <= hi and not self.lead_s):  # no line needed in the band
+            return None, None
         x, y = np.asarray(self.band_readings[-k:], dtype=np.float64).T
         rate, at = np.polyfit(x - x[-1], y, 1)
         if not rate > 0.0:
-            return None
-        return float(at + rate * (step - x[-1]))
+            return None, None
+        return (float(at + rate * (step - x[-1])) if f > hi else None), float(rate)
 
     def decide(self, phase_probs, state_probs, omega_model: float, fill: float | None = None) -> Decision:
         f = float("nan") if fill is None else float(fill)
@@ -343,11 +353,18 @@ class FillPacedController(FillStopController):
         rules = []
         if self.phase == 1 and math.isfinite(f):
             self.pour_readings.append(f)
-            reckoned = self._reckoned(self.step_count + 1, f)
+            reckoned, rate = self._reckoned(self.step_count + 1, f)
+            fill_now = f if reckoned is None else reckoned
+            to_come = None if rate is None else rate * self.lead_s / self.dt  # what arrives in lead_s at that rate
+            final = self.stop_fill + self.overshoot
             if reckoned is not None and reckoned >= self.stop_fill:
                 self.phase = 2  # as the fill stop's
                 rules.append(f"reckoned: the fill at the band's rate {reckoned:.3f} >= {self.stop_fill:.3f} (read "
                              f"{f:.3f}): pouring -> slowing down")
+            elif self.lead_s and to_come is not None and fill_now + to_come >= final:
+                self.phase = 2  # as the fill stop's
+                rules.append(f"lead: the fill {fill_now:.3f} and {to_come:.3f} to come in {self.lead_s:g} s at the "
+                             f"band's rate >= {final:.3f}: pouring -> slowing down")
             elif self._stalled():
                 self.phase = 2  # B(.) below starts from slowing down, as the fill stop's
                 k, r = self.stall_frames, self.pour_readings

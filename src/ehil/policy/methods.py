@@ -497,6 +497,30 @@ class EhilFillReckonDagger2(EhilFillReckon):
     views = {"fill_dagger2": "target"}
 
 
+class EhilFillLead(EhilFillReckonDagger2):
+    """``ehil_fill_reckon_dagger2`` with the lead stop of ``FillPacedController`` and the stall
+    stop only near the brim. Issue 12: a small target under a large source fills at about twice
+    the demonstrators' rate (Table IV's C7: 0.20-0.25 of the capacity a second at the stop, the
+    demonstrations 0.10-0.14), so the drink still to come after a stop at the demonstrators' fill
+    ran over the brim (8 of 10); and the stall stop ended pours at half full where the reading,
+    not the level, stood still (ice in the target, C6 and C8: 6 underfills). The networks, the
+    other rules and their settings are ehil_fill_reckon_dagger2's."""
+
+    name = "ehil_fill_lead"
+    controller_settings = {
+        **EhilFillReckonDagger2.controller_settings,
+        # What arrived after the demonstrators began to slow down over their rate in the second before
+        # (the 249 training episodes' labels: median 0.28 s, quartiles 0.24-0.32; their rate then 0.10-0.14
+        # of the capacity a second). The robot's own, on round 2's rollouts (data/fill_rollouts2, the 67 of
+        # 80 that did not overflow): median 0.27 s.
+        "lead_s": 0.28,
+        # An overflow needs a brim-full target: both rounds' rollouts of the training scenes (world seeds no
+        # suite uses) read a target at least 95 % full no lower than 0.84 (197 pouring frames); 0.75 leaves
+        # 9 points for scenes they never showed. Below it a reading that stops rising is the reading's fault.
+        "stall_above": 0.75,
+    }
+
+
 METHODS: dict[str, Method] = {}
 
 
@@ -517,6 +541,7 @@ register(EhilFillPaced())
 register(EhilFillStall())
 register(EhilFillReckon())
 register(EhilFillReckonDagger2())
+register(EhilFillLead())
 
 
 def networks_of(methods) -> list[str]:
