@@ -161,6 +161,7 @@ train:
     fill: 6
     fill_dagger: 2
     fill_dagger2: 2
+    fill_dagger3: 2
   bc_horizon_s: 0.4
   action_phases:
   - 1
@@ -238,6 +239,45 @@ train:
       seed_offset: 600
       keep_stride: 4
       keep_above: 0.8
+  fill_dagger3:
+    init_from: fill_dagger2
+    lr: 0.0001
+    earlier_rollouts:
+    - data/fill_rollouts
+    - data/fill_rollouts2
+    rollouts:
+      out_dir: data/fill_rollouts3
+      method: ehil_fill_lead
+      scenes:
+      - 1
+      - 2
+      - 3
+      - 4
+      - 5
+      - 6
+      - 7
+      - 8
+      - 9
+      - 10
+      - 11
+      - 12
+      - 13
+      - 14
+      - 15
+      - 16
+      - 17
+      - 18
+      - 19
+      - 20
+      trials_per_scene: 4
+      seed_offset: 700
+      keep_stride: 4
+      keep_above: 0.8
+      situations:
+      - empty
+      - initial
+      - drink
+      - ice
 trainer:
   _target_: lightning.Trainer
   accelerator: cpu
@@ -282,6 +322,7 @@ deploy:
   - ehil_fill_reckon
   - ehil_fill_reckon_dagger2
   - ehil_fill_lead
+  - ehil_fill_lead_dagger3
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online

@@ -44,12 +44,43 @@ def test_the_config_names_each_round_after_the_one_before(smoke_cfg):
     from ehil.config import load_params
 
     for cfg in (smoke_cfg, load_params()):  # the smoke profile and the default params.yaml
-        r1, r2 = cfg.train.fill_dagger, cfg.train.fill_dagger2
-        assert list(ROUNDS.values()) == ["fill_dagger", "fill_dagger2"] and "earlier_rollouts" not in r1
+        r1, r2, r3 = cfg.train.fill_dagger, cfg.train.fill_dagger2, cfg.train.fill_dagger3
+        assert list(ROUNDS.values()) == ["fill_dagger", "fill_dagger2", "fill_dagger3"] and "earlier_rollouts" not in r1
         assert list(r2.earlier_rollouts) == [r1.rollouts.out_dir] and r2.rollouts.out_dir != r1.rollouts.out_dir
+        assert list(r3.earlier_rollouts) == [r1.rollouts.out_dir, r2.rollouts.out_dir]
         assert r2.init_from == "fill_dagger" and r2.rollouts.method == "ehil_fill_reckon"
+        assert r3.init_from == "fill_dagger2" and r3.rollouts.method == "ehil_fill_lead"
         assert get_method(r2.rollouts.method).networks[-1] == "fill_dagger"  # round 2 pours on round 1's network
-        assert r2.rollouts.seed_offset >= r1.rollouts.seed_offset + r1.rollouts.trials_per_scene
+        assert get_method(r3.rollouts.method).networks[-1] == "fill_dagger2"  # round 3 on round 2's
+        for before, after in ((r1, r2), (r2, r3)):
+            assert after.rollouts.seed_offset >= before.rollouts.seed_offset + before.rollouts.trials_per_scene
+
+
+def test_a_rounds_rollouts_pour_in_its_situations_drawn_from_their_world_seeds():
+    """Round 3 pours in Table IV's situations as well: the i-th rollout of a scene in situations[i % 4],
+    its states drawn from its own world seed (the same plan every time)."""
+    from ehil.sim.scenes import get_scene
+
+    plan = plan_rollouts([3, 18], 8, 0, 700, "ehil_fill_lead", 3, ["empty", "initial", "drink", "ice"], N)
+    assert plan == plan_rollouts([3, 18], 8, 0, 700, "ehil_fill_lead", 3, ["empty", "initial", "drink", "ice"], N)
+    assert [t.case for t in plan[:4]] == ["round3", "round3_initial", "round3_drink", "round3_ice"]
+    assert [t.case for t in plan[4:8]] == [t.case for t in plan[:4]] and len({t.seed for t in plan}) == 16
+    for t in plan:
+        k = get_scene(t.scene).container.capacity * 1e6 / N
+        if t.case == "round3_initial":  # in the middle of state 2..N-3, nothing added
+            assert (t.initial_fill_ml / k - 0.5) in range(1, N - 3) and t.additions == ()
+        elif t.case in ("round3_drink", "round3_ice"):
+            (a,) = t.additions
+            assert a.kind == t.case.split("_")[1] and t.initial_fill_ml == 0.0
+            assert round(a.at_target_ml / k + 0.5) in (2, 3, 4) and round(a.volume_ml / k) in (1, 2)
+        else:
+            assert t.initial_fill_ml == 0.0 and t.additions == ()
+    states = {round(t.initial_fill_ml / get_scene(t.scene).container.capacity / 1e6 * N + 0.5)
+              for t in plan if t.case == "round3_initial"}
+    assert len(states) > 1  # drawn, not one state for all
+    assert [t.case for t in plan_rollouts([3], 2, 0, 500, "ehil_fill_stop")] == ["round1", "round1"]  # rounds 1, 2
+    with pytest.raises(ValueError, match="rollout situation 'spill': expected one of"):
+        plan_rollouts([3], 2, 0, 700, "ehil_fill_lead", 3, ["empty", "spill"], N)
 
 
 def test_every_stride_th_step_and_every_step_near_full_is_kept():
@@ -201,10 +232,12 @@ def test_a_sweep_jobs_rounds_write_and_read_its_own_folders(smoke_cfg, tmp_path)
     from ehil.ablation import STEPS, job_rounds
 
     rounds = job_rounds(smoke_cfg, tmp_path / "job")
-    assert rounds == {"fill_dagger": {"rollouts": {"out_dir": str(tmp_path / "job/fill_rollouts")}},
-                      "fill_dagger2": {"rollouts": {"out_dir": str(tmp_path / "job/fill_rollouts2")},
-                                       "earlier_rollouts": [str(tmp_path / "job/fill_rollouts")]}}
-    assert set(STEPS) == set(ROUNDS) == {"aggregate_fill", "aggregate_fill2"}
+    first, second = str(tmp_path / "job/fill_rollouts"), str(tmp_path / "job/fill_rollouts2")
+    assert rounds == {"fill_dagger": {"rollouts": {"out_dir": first}},
+                      "fill_dagger2": {"rollouts": {"out_dir": second}, "earlier_rollouts": [first]},
+                      "fill_dagger3": {"rollouts": {"out_dir": str(tmp_path / "job/fill_rollouts3")},
+                                       "earlier_rollouts": [first, second]}}
+    assert set(STEPS) == set(ROUNDS) == {"aggregate_fill", "aggregate_fill2", "aggregate_fill3"}
 
 
 def test_train_fill_dagger_refuses_a_network_that_is_not_a_fill_network(view_cfg):
@@ -239,6 +272,15 @@ def test_the_second_round_variant_is_ehil_fill_reckon_on_its_own_network(dagger_
     assert params["method.class"] == "EhilFillReckonDagger2" and params["method.networks"].endswith("fill_dagger2")
     with pytest.raises(BundleError, match="fill_dagger2"):  # a bundle without its network is refused by name
         load_bundle(dagger_bundle / "bundle", methods=["ehil_fill_reckon_dagger2"])
+
+
+def test_the_third_round_variant_is_ehil_fill_lead_on_its_own_network(dagger_bundle):
+    r3, lead = get_method("ehil_fill_lead_dagger3"), get_method("ehil_fill_lead")
+    assert r3.networks == (*lead.networks[:-1], "fill_dagger3") and r3.views == {"fill_dagger3": "target"}
+    assert r3.training_stages == (*lead.training_stages, "aggregate_fill3", "train_fill_dagger3")
+    assert r3.controller_class is lead.controller_class and r3.controller_settings == lead.controller_settings
+    with pytest.raises(BundleError, match="fill_dagger3"):
+        load_bundle(dagger_bundle / "bundle", methods=["ehil_fill_lead_dagger3"])
 
 
 def test_a_bundle_with_a_bad_fill_dagger_stop_is_refused_by_field(dagger_bundle, tmp_path):

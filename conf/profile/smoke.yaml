@@ -35,6 +35,7 @@ train:
     fill: 1
     fill_dagger: 1
     fill_dagger2: 1
+    fill_dagger3: 1
   fill_dagger:
     rollouts:
       scenes: [18]
@@ -43,6 +44,11 @@ train:
     rollouts:
       scenes: [18]
       trials_per_scene: 1
+  fill_dagger3:
+    rollouts:
+      scenes: [18]
+      trials_per_scene: 1
+      situations: [ice]  # one rollout, in one of Table IV's situations
 deploy:
   tune:
     grid: [0.0, 0.2, 0.4]

@@ -19,6 +19,7 @@ reads the frames alone, as in every evaluation.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -27,6 +28,8 @@ import pandas as pd
 
 from ehil.evaluation import online
 from ehil.rollout.trial import Trial, run_trial
+from ehil.sim.scenes import get_scene
+from ehil.sim.world import Addition
 from ehil.vocabulary import crop_view, on_stride
 
 SUITE = "aggregate"
@@ -34,17 +37,43 @@ SUITE = "aggregate"
 
 # The rounds of aggregation: stage -> the fill network it aggregates for, whose config node
 # train.<network> says the rollouts (and, from the second round on, the earlier rounds' folders).
-ROUNDS = {"aggregate_fill": "fill_dagger", "aggregate_fill2": "fill_dagger2"}
+ROUNDS = {"aggregate_fill": "fill_dagger", "aggregate_fill2": "fill_dagger2", "aggregate_fill3": "fill_dagger3"}
+
+
+# What a rollout pours into (``train.<network>.rollouts.situations``): an empty target, as the
+# demonstrations and the success suite; or one of Table IV's situations, as a deployment meets them.
+SITUATIONS = ("empty", "initial", "drink", "ice")
+
+
+def situated(trial: Trial, situation: str, n_states: int) -> Trial:
+    """``trial`` in ``situation``, its states drawn from its world seed: ``initial``, a target in the
+    middle of state 2..N-3 at the start (Situation A); ``drink`` or ``ice``, added once the target
+    is in the middle of state k1 = 2..4 to lift it to k2 = k1 + 1 or k1 + 2 (Situation B, as
+    evaluate_online's adaptability suite adds them)."""
+    if situation not in SITUATIONS:
+        raise ValueError(f"rollout situation {situation!r}: expected one of {list(SITUATIONS)}")
+    if situation == "empty":
+        return trial
+    rng = np.random.default_rng(trial.seed)
+    k = get_scene(trial.scene).container.capacity * 1e6 / int(n_states)
+    case = f"{trial.case}_{situation}"
+    if situation == "initial":
+        return replace(trial, case=case, initial_fill_ml=(int(rng.integers(2, int(n_states) - 2)) - 0.5) * k)
+    k1 = int(rng.integers(2, 5))
+    k2 = k1 + int(rng.integers(1, 3))
+    return replace(trial, case=case, additions=(Addition(0.0, (k2 - k1) * k, situation, 1.0, (k1 - 0.5) * k),))
 
 
 def plan_rollouts(scenes, trials_per_scene: int, seed: int, seed_offset: int, method: str,
-                  round_number: int = 1) -> list[Trial]:
+                  round_number: int = 1, situations=("empty",), n_states: int = 8) -> list[Trial]:
     """The rollouts of one round: ``trials_per_scene`` pours per scene, each with its own world seed
     ``seed + 100 scene + seed_offset + i`` (the suites use offsets below 100, so no rollout shares
-    a trial with an evaluation; each round has its own offset)."""
+    a trial with an evaluation; each round has its own offset), the i-th in ``situations[i % len]``."""
     if int(seed_offset) < 100:
         raise ValueError(f"seed_offset {seed_offset}: offsets below 100 are the evaluation suites' world seeds")
-    return [Trial(SUITE, f"round{int(round_number)}", int(s), int(seed) + 100 * int(s) + int(seed_offset) + i, method)
+    situations = list(situations) or ["empty"]
+    return [situated(Trial(SUITE, f"round{int(round_number)}", int(s), int(seed) + 100 * int(s) + int(seed_offset) + i,
+                           method), situations[i % len(situations)], n_states)
             for s in scenes for i in range(int(trials_per_scene))]
 
 
@@ -97,11 +126,13 @@ def collect(bundle_dir, trials: list[Trial], out_dir, view: str, keep_stride: in
 
 
 def summarise(records: pd.DataFrame, index: pd.DataFrame, top: float) -> dict:
-    """What a round collected: its rollouts' success, the frames kept, and how far the network's
-    readings were from the labels on the frames at least ``top`` full (points of the capacity)."""
+    """What a round collected: its rollouts' success (in all and per situation), the frames kept,
+    and how far the network's readings were from the labels on the frames at least ``top`` full
+    (points of the capacity)."""
     hi = index[index.fill >= top]
     err = 100 * (hi.fill_reading - hi.fill)
     return {"rollouts": online.rate(records), "frames": int(len(index)), "frames_above_top": int(len(hi)),
+            "situations": {str(case): online.rate(g) for case, g in records.groupby("case")},
             "top_fill": float(top), "failures": online.failure_counts(records),
             "reading_bias_pts_above_top": float(err.mean()) if len(hi) else float("nan"),
             "reading_mae_pts_above_top": float(err.abs().mean()) if len(hi) else float("nan")}
@@ -131,7 +162,7 @@ def aggregate_round(cfg, models_dir, labels_dir, network: str = "fill_dagger",
                          f"(the fill network's)")
     round_number = 1 + len(node.get("earlier_rollouts") or ())
     trials = plan_rollouts(r.scenes, int(r.trials_per_scene), int(cfg.seed), int(r.seed_offset), method.name,
-                           round_number)
+                           round_number, list(r.get("situations") or ["empty"]), int(cfg.data.label.n_states))
     limits = limits_from_labels(labels_dir, cfg.deploy.alpha_quantile)
     with tempfile.TemporaryDirectory() as tmp:
         write_bundle(tmp, models_dir, limits, read_tuned_lambda(models_dir), cfg.data.ingest.resolution,

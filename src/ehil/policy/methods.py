@@ -521,6 +521,23 @@ class EhilFillLead(EhilFillReckonDagger2):
     }
 
 
+class EhilFillLeadDagger3(EhilFillLead):
+    """``ehil_fill_lead`` with its fill network after a third round of data aggregation: stage
+    aggregate_fill3 runs ehil_fill_lead on the training scenes, a quarter of its pours into an
+    empty target and the rest in Table IV's situations (a target not empty at the start, drink or
+    ice added while it pours), and stage train_fill_dagger3 trains round 2's network on those,
+    the earlier rounds' and the demonstrations. Issue 12: the demonstrations and both earlier
+    rounds poured into empty targets, and the fill network read what they never showed wrongly:
+    a still target 0.31 full as 0.05 (C3), ice floating in it 4 points off. The rules and their
+    settings are ehil_fill_lead's."""
+
+    name = "ehil_fill_lead_dagger3"
+    fill_network = "fill_dagger3"
+    networks = (*Ehil.networks, "fill_dagger3")
+    training_stages = (*EhilFillReckonDagger2.training_stages, "aggregate_fill3", "train_fill_dagger3")
+    views = {"fill_dagger3": "target"}
+
+
 METHODS: dict[str, Method] = {}
 
 
@@ -542,6 +559,7 @@ register(EhilFillStall())
 register(EhilFillReckon())
 register(EhilFillReckonDagger2())
 register(EhilFillLead())
+register(EhilFillLeadDagger3())
 
 
 def networks_of(methods) -> list[str]:

@@ -75,10 +75,11 @@ def run_key(cfg, stage: str, data_hash: str) -> str:
 
 
 # The trainings that read the target's view.
-VIEW_STAGES = ("train_state_target", "train_fill", "train_fill_dagger", "train_fill_dagger2")
+VIEW_STAGES = ("train_state_target", "train_fill", "train_fill_dagger", "train_fill_dagger2", "train_fill_dagger3")
 # train.<key> -> the trainings that read it (the fill network's round of aggregation starts from it)
-OWN_SETTINGS = {"fill": ("train_fill", "train_fill_dagger", "train_fill_dagger2"), "fill_dagger": ("train_fill_dagger",),
-                "fill_dagger2": ("train_fill_dagger2",)}
+OWN_SETTINGS = {"fill": ("train_fill", "train_fill_dagger", "train_fill_dagger2", "train_fill_dagger3"),
+                "fill_dagger": ("train_fill_dagger",), "fill_dagger2": ("train_fill_dagger2",),
+                "fill_dagger3": ("train_fill_dagger3",)}
 
 
 def bc_horizon_frames(cfg) -> int:
@@ -306,6 +307,16 @@ def train_fill_dagger2(cfg, data_hash: str = "", run_id: str | None = None, fast
     return _train_fill_round(cfg, "fill_dagger2", data_hash, run_id, fast_dev_run)
 
 
+@seeded
+def train_fill_dagger3(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    """The fill network after a third round (method ehil_fill_lead_dagger3): round 2's network
+    trained on the demonstrations' frames and on all three rounds' frames, the third round's being
+    the states ehil_fill_lead visited on round 2's network in Table IV's situations as well (stage
+    aggregate_fill3): a target not empty at the start, drink or ice added while it pours. The
+    earlier rounds and the demonstrations poured into empty targets alone."""
+    return _train_fill_round(cfg, "fill_dagger3", data_hash, run_id, fast_dev_run)
+
+
 def action_features(cfg, state_net, split: str, stride: int):
     """(features, omega) for one split: frames of the action phases, through the frozen f(.)."""
     dm = datamodule(cfg, "omega", phases=list(cfg.train.action_phases), augment=False)
@@ -347,4 +358,4 @@ def train_bc(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: 
 
 STAGES = {"train_phase": train_phase, "train_state": train_state, "train_action": train_action, "train_bc": train_bc,
           "train_state_target": train_state_target, "train_fill": train_fill, "train_fill_dagger": train_fill_dagger,
-          "train_fill_dagger2": train_fill_dagger2}
+          "train_fill_dagger2": train_fill_dagger2, "train_fill_dagger3": train_fill_dagger3}
