@@ -323,6 +323,7 @@ deploy:
   - ehil_fill_reckon_dagger2
   - ehil_fill_lead
   - ehil_fill_lead_dagger3
+  - ehil_fill_tilt_back
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online

@@ -2,9 +2,9 @@
 preprocessing, the bundle's ONNX networks in ONNX Runtime on one thread, B(.) and M(.)) for
 EHIL, BC, EHIL with F2 on the target's view (ehil_target_view) and EHIL with the fill stop
 (ehil_fill_stop; ehil_fill_dagger, ehil_fill_paced, ehil_fill_stall, ehil_fill_reckon,
-ehil_fill_reckon_dagger2, ehil_fill_lead and ehil_fill_lead_dagger3 run the same networks'
-shapes), per profile, on one CPU core. Networks are untrained (random weights): the cost does
-not depend on the weights. The last line is the figures as JSON.
+ehil_fill_reckon_dagger2, ehil_fill_lead, ehil_fill_lead_dagger3 and ehil_fill_tilt_back run
+the same networks' shapes), per profile, on one CPU core. Networks are untrained (random
+weights): the cost does not depend on the weights. The last line is the figures as JSON.
 
     python benchmarks/control_latency.py [--steps 300] [--profiles default,paper]
 
@@ -30,7 +30,8 @@ from ehil.models import io
 from ehil.policy.constraints import SafetyLimits
 
 METHODS = ("ehil", "bc", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_paced", "ehil_fill_stall",
-           "ehil_fill_reckon", "ehil_fill_reckon_dagger2", "ehil_fill_lead", "ehil_fill_lead_dagger3")
+           "ehil_fill_reckon", "ehil_fill_reckon_dagger2", "ehil_fill_lead", "ehil_fill_lead_dagger3",
+           "ehil_fill_tilt_back")
 STATS = {"n_states": 8, "omega_bounds_per_state": {str(s): [-1.0, 1.0] for s in range(10)},
          "theta_bounds_per_phase": {str(c): [0.0, 1.5] for c in range(4)}, "omega_approach": 0.5, "omega_leave": -0.6}
 

@@ -193,6 +193,31 @@ def test_impossible_settings_are_refused(kwargs):
         paced(**kwargs)
 
 
+def test_slowing_down_may_tilt_a_fuller_source_back_below_the_demonstrated_tilts():
+    """Table IV's C4: the stop came with the source cup at 0.8 rad, below every demonstration's
+    slowing-down tilt (phase 2's range from 1.0 here); M(.) widens the range to the tilt it starts
+    from and then holds the cup there, pouring. With free_tilt_back slowing down tilts it back."""
+    held, free = paced(), paced(free_tilt_back=True)
+    thetas = {}
+    for name, c in (("held", held), ("free", free)):
+        c.reset(theta0=0.8)
+        c.decide(*POURING, 0.02, 0.5)
+        for _ in range(2):
+            d = c.decide(*POURING, -0.2, 0.95)  # the fill stop: slowing down, F3 tilting back
+        assert d.phase == 2
+        for _ in range(10):
+            d = c.decide([0.0, 0.0, 1.0, 0.0], POURING[1], -0.2, 0.96)
+        thetas[name] = d.theta
+        if name == "free":
+            assert d.rules[-1].startswith("tilting back below phase 2's lowest tilt 1.000 rad: not held")
+    assert thetas["held"] == pytest.approx(0.8, abs=0.01) and thetas["free"] < 0.8 - 0.02
+    c = paced(free_tilt_back=True)  # pouring: its range holds as before
+    c.reset(theta0=0.31)
+    for _ in range(5):
+        d = c.decide(*POURING, -0.2, 0.5)
+    assert d.phase == 1 and d.theta >= 0.3 - 1e-9
+
+
 def test_ehil_fill_lead_is_ehil_fill_reckon_dagger2_with_the_lead_stop():
     from ehil.policy.methods import get_method
 
@@ -201,6 +226,10 @@ def test_ehil_fill_lead_is_ehil_fill_reckon_dagger2_with_the_lead_stop():
     changed = {k for k in lead.controller_settings if lead.controller_settings[k] != r2.controller_settings.get(k)}
     assert changed == {"lead_s", "stall_above"}
     assert lead.params()["method.controller.lead_s"] == 0.28
+    tilt, r3 = get_method("ehil_fill_tilt_back"), get_method("ehil_fill_lead_dagger3")
+    assert tilt.networks == r3.networks and tilt.training_stages == r3.training_stages
+    assert tilt.controller_settings == {**r3.controller_settings, "free_tilt_back": True}
+    assert r3.controller_settings == lead.controller_settings
 
 
 weird = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-2, 2))

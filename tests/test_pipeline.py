@@ -91,7 +91,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     online = yaml.safe_load((proj / "breakdowns/online.json").read_text())
     trials = pd.read_csv(proj / "data/online/trials.csv")
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
-    assert {"ehil", "bc", "ehil_fill_lead", "ehil_fill_lead_dagger3"} <= set(methods) and len(methods) == 11
+    assert {"ehil", "bc", "ehil_fill_lead_dagger3", "ehil_fill_tilt_back"} <= set(methods) and len(methods) == 12
     # smoke: 1 trial per scene, seen 18 + unseen 21, every method of the bundle on the same seeds
     assert len(trials[trials.suite == "success"]) == 2 * len(methods)
     assert set(trials[trials.method == "ehil"].seed) >= set(trials[trials.method == "bc"].seed)
@@ -243,7 +243,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     # one child run per method, its figures named as a sweep job's: they chart side by side
     per_method = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{online.info.run_id}'")
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
-    assert sorted(r.data.tags["method"] for r in per_method) == sorted(methods) and len(methods) == 11
+    assert sorted(r.data.tags["method"] for r in per_method) == sorted(methods) and len(methods) == 12
     for r in per_method:
         m = r.data.tags["method"]
         assert r.data.metrics["success.overall.rate"] == online.data.metrics[f"success.{m}.overall.rate"]

@@ -13,7 +13,8 @@ bundle_dir: bundle
 # with a stop by the fill reckoned at the rate read below 0.9 of the capacity; ehil_fill_reckon_dagger2
 # ehil_fill_reckon with the fill network after a second round of aggregation, on ehil_fill_reckon's visits;
 # ehil_fill_lead ehil_fill_reckon_dagger2 with a stop that counts the drink still to come at the rate read;
-# ehil_fill_lead_dagger3 ehil_fill_lead after a third round, on its visits in Table IV's situations too.
+# ehil_fill_lead_dagger3 ehil_fill_lead after a third round, on its visits in Table IV's situations too;
+# ehil_fill_tilt_back ehil_fill_lead_dagger3 whose slowing down may tilt back below the demonstrated tilts.
 methods: [ehil, bc, ehil_target_view, ehil_fill_stop, ehil_fill_dagger, ehil_fill_paced, ehil_fill_stall,
-  ehil_fill_reckon, ehil_fill_reckon_dagger2, ehil_fill_lead, ehil_fill_lead_dagger3]
+  ehil_fill_reckon, ehil_fill_reckon_dagger2, ehil_fill_lead, ehil_fill_lead_dagger3, ehil_fill_tilt_back]
 registered_model: ehil-pouring  # MLflow model registry name

@@ -278,6 +278,8 @@ class FillPacedController(FillStopController):
     band, the fill reckoned along that line from the band's readings, not the reading itself,
     is what reaches ``stop_fill``. A constant-rate (dead-reckoning) estimate of what the reading no
     longer shows: the robot's stream changes little over the last second of a pour.
+    With ``free_tilt_back``, slowing down and leaving may tilt the cup back below the phase's
+    demonstrated range (``_move``).
     With ``lead_s`` > 0 and ``reckon_frames`` > 0, one more (the lead stop): while pouring, the fill
     (reckoned above the band, read within it) plus what the band's rate brings in ``lead_s`` more,
     the drink still to arrive after the stop, is what reaches the demonstrators' final fill,
@@ -296,7 +298,7 @@ class FillPacedController(FillStopController):
                  retreat_fill: float = 0.93, overshoot: float = 0.03, frames: int = 2, margin: float = 0.05,
                  stall_frames: int = 0, stall_rise: float = 0.01, stall_after: float = 0.05,
                  stall_above: float = 0.5, reckon_frames: int = 0, reckon_band: tuple = (0.3, 0.9),
-                 lead_s: float = 0.0):
+                 lead_s: float = 0.0, free_tilt_back: bool = False):
         if not 0.0 <= margin < 1.0:
             raise ValueError(f"margin {margin} must lie in [0, 1): a fraction of the capacity below the stop")
         fractions = 0.0 < stall_rise < 1.0 and 0.0 <= stall_after < 1.0 and 0.0 <= stall_above < 1.0
@@ -312,6 +314,7 @@ class FillPacedController(FillStopController):
             raise ValueError(f"lead_s {lead_s} must lie in [0, 5] seconds (0: no lead stop), and a lead stop needs "
                              f"reckon_frames (the band's rate)")
         self.reckon_frames, self.reckon_band, self.lead_s = int(reckon_frames), (lo, hi), float(lead_s)
+        self.free_tilt_back = bool(free_tilt_back)
         self.margin = float(margin)
         self.stall_frames, self.stall_rise = int(stall_frames), float(stall_rise)
         self.stall_after, self.stall_above = float(stall_after), float(stall_above)
@@ -322,6 +325,21 @@ class FillPacedController(FillStopController):
         super().reset(theta0, s_goal=s_goal, goal_ml=goal_ml, capacity_ml=capacity_ml, lam=lam)
         self.pour_readings: list[float] = []  # the usable readings while pouring, for the stall stop
         self.band_readings: list[tuple[int, float]] = []  # (step, reading) within reckon_band while pouring
+
+    def _move(self, omega: float, rules: list) -> float:
+        """M(.)'s theta clamp, except that with ``free_tilt_back`` a cup tilting back (omega < 0)
+        while slowing down or leaving is not held at the phase's lowest demonstrated tilt: it may
+        go on down to upright. Below that tilt the demonstrators' cups had long stopped pouring;
+        a fuller source than theirs (a target not empty at the start, a small target) still pours
+        there, and M(.) kept it pouring until F1 said leaving (Table IV's C4: 2.6 to 19.4 ml over)."""
+        lo, hi = self.limits.theta_range(self.phase, self.theta)
+        if self.free_tilt_back and self.phase in (2, 3) and omega < 0.0 and self.theta + omega * self.dt < lo:
+            theta = max(self.theta + omega * self.dt, 0.0)
+            lowest = self.limits.theta_bounds[int(self.phase)][0]
+            rules.append(f"tilting back below phase {self.phase}'s lowest tilt {lowest:.3f} rad: not held")
+            self.theta = theta
+            return theta
+        return super()._move(omega, rules)
 
     def _stalled(self) -> bool:
         k, r = self.stall_frames, self.pour_readings

@@ -538,6 +538,21 @@ class EhilFillLeadDagger3(EhilFillLead):
     views = {"fill_dagger3": "target"}
 
 
+class EhilFillTiltBack(EhilFillLeadDagger3):
+    """``ehil_fill_lead_dagger3`` whose slowing down may tilt the cup back below the phase's
+    demonstrated tilts (``FillPacedController.free_tilt_back``). Issue 12: M(.) holds theta within
+    each phase's range of the demonstrations (widened to the tilt it starts from, so it never
+    jumps); every demonstration slowed down with its source cup tilted at least 1.089 rad
+    (data/labelled/deploy_stats.json), most of its drink gone. A source fuller than theirs at the
+    stop (Table IV's C4: a big cylinder a fifth full at the start) still pours below that tilt,
+    and the clamp held it there while the stream ran on (8 of 10 C4 pours; 5 of them overflowed,
+    by 2.6 to 19.4 ml). Tilting back only lessens the stream. The networks, the other rules and
+    their settings are ehil_fill_lead_dagger3's."""
+
+    name = "ehil_fill_tilt_back"
+    controller_settings = {**EhilFillLeadDagger3.controller_settings, "free_tilt_back": True}
+
+
 METHODS: dict[str, Method] = {}
 
 
@@ -560,6 +575,7 @@ register(EhilFillReckon())
 register(EhilFillReckonDagger2())
 register(EhilFillLead())
 register(EhilFillLeadDagger3())
+register(EhilFillTiltBack())
 
 
 def networks_of(methods) -> list[str]:
