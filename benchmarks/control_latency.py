@@ -49,7 +49,7 @@ def bundle_for(profile: str, out: Path) -> tuple[Path, tuple[int, int], tuple[in
                              ("state_target", io.build("state", model_cfg, n), {"view": view}),
                              *((kind, io.build("fill", model_cfg, n),
                                 {"view": view, "retreat_fill": 0.93, "overshoot": 0.03, "consecutive_frames": 2})
-                               for kind in ("fill", "fill_dagger", "fill_dagger2"))):
+                               for kind in ("fill", "fill_dagger", "fill_dagger2", "fill_dagger3"))):
         arch = "state" if kind == "state_target" else "fill" if kind.startswith("fill") else kind  # its architecture
         io.save(out / "models" / kind / "model.pt", net, arch, model_cfg, n, **extra)
     write_bundle(out / "bundle", out / "models", SafetyLimits.from_stats(STATS, alpha_max=3.5), 0.2,
