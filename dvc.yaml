@@ -320,6 +320,7 @@ stages:
       - ${train.out_dir}/fill_dagger
       - ${train.out_dir}/fill_dagger2
       - ${train.out_dir}/fill_dagger3
+      - ${train.out_dir}/fill_dagger4
       - ${data.target_view.out_dir}
     params:
       - train.frame_stride  # train accuracy is over the frames trained on
@@ -646,6 +647,94 @@ stages:
       - metrics/train_fill_dagger3.json:
           cache: false
 
+  aggregate_fill4:  # a fourth round: ehil_fill_stream_tilt's visits on round 3's network, in round 3's situations
+    cmd: python pipelines/aggregate_fill.py aggregate_fill4
+    deps:
+      - pipelines/aggregate_fill.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/policy
+      - src/ehil/deploy/__init__.py
+      - src/ehil/deploy/bundle.py
+      - src/ehil/deploy/export.py
+      - src/ehil/deploy/runtime.py
+      - src/ehil/rollout
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/aggregate.py
+      - src/ehil/evaluation/online.py
+      - src/ehil/evaluation/lambda_tuning.py
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+      - ${train.out_dir}/action
+      - ${train.out_dir}/fill_dagger3
+      - ${train.out_dir}/lambda.json
+    params:
+      - seed
+      - world
+      - deploy.alpha_quantile
+      - evaluate.workers
+      - data.ingest.resolution
+      - data.ingest.fps
+      - train.fill.top_fill
+      - train.fill_dagger4.earlier_rollouts  # the round's number (its rollouts' names)
+      - train.fill_dagger4.rollouts
+    outs:
+      - ${train.fill_dagger4.rollouts.out_dir}
+    metrics:
+      - metrics/aggregate_fill4.json:
+          cache: false
+
+  train_fill_dagger4:  # round 3's fill network trained on the demonstrations and all four rounds' frames
+    cmd: python pipelines/train_fill_dagger4.py
+    deps:
+      - pipelines/train_fill_dagger4.py
+      - src/ehil/__init__.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/training
+      - ${data.ingest.out_dir}/index.parquet  # the view's frames must be these, in this order
+      - ${data.target_view.out_dir}
+      - ${data.label.out_dir}
+      - ${train.out_dir}/fill_dagger3
+      - ${train.fill_dagger.rollouts.out_dir}
+      - ${train.fill_dagger2.rollouts.out_dir}
+      - ${train.fill_dagger3.rollouts.out_dir}
+      - ${train.fill_dagger4.rollouts.out_dir}
+    params:
+      - seed
+      - model
+      - train
+      - trainer
+      - data.ingest.fps
+      - data.label.n_states
+      - data.target_view
+    outs:
+      - ${train.out_dir}/fill_dagger4
+    metrics:
+      - metrics/train_fill_dagger4.json:
+          cache: false
+
   evaluate_online:
     cmd: python pipelines/evaluate_online.py
     deps:
@@ -685,6 +774,7 @@ stages:
       - ${train.out_dir}/fill_dagger
       - ${train.out_dir}/fill_dagger2
       - ${train.out_dir}/fill_dagger3
+      - ${train.out_dir}/fill_dagger4
       - ${train.out_dir}/lambda.json
     params:
       - world
@@ -735,6 +825,7 @@ stages:
       - ${train.out_dir}/fill_dagger
       - ${train.out_dir}/fill_dagger2
       - ${train.out_dir}/fill_dagger3
+      - ${train.out_dir}/fill_dagger4
       - ${train.out_dir}/lambda.json
       - breakdowns/tune_lambda.json
       - breakdowns/offline.json

@@ -162,6 +162,7 @@ train:
     fill_dagger: 2
     fill_dagger2: 2
     fill_dagger3: 2
+    fill_dagger4: 2
   bc_horizon_s: 0.4
   action_phases:
   - 1
@@ -278,6 +279,46 @@ train:
       - initial
       - drink
       - ice
+  fill_dagger4:
+    init_from: fill_dagger3
+    lr: 0.0001
+    earlier_rollouts:
+    - data/fill_rollouts
+    - data/fill_rollouts2
+    - data/fill_rollouts3
+    rollouts:
+      out_dir: data/fill_rollouts4
+      method: ehil_fill_stream_tilt
+      scenes:
+      - 1
+      - 2
+      - 3
+      - 4
+      - 5
+      - 6
+      - 7
+      - 8
+      - 9
+      - 10
+      - 11
+      - 12
+      - 13
+      - 14
+      - 15
+      - 16
+      - 17
+      - 18
+      - 19
+      - 20
+      trials_per_scene: 4
+      seed_offset: 800
+      keep_stride: 4
+      keep_above: 0.8
+      situations:
+      - empty
+      - initial
+      - drink
+      - ice
 trainer:
   _target_: lightning.Trainer
   accelerator: cpu
@@ -324,6 +365,8 @@ deploy:
   - ehil_fill_lead
   - ehil_fill_lead_dagger3
   - ehil_fill_tilt_back
+  - ehil_fill_stream_tilt
+  - ehil_fill_stream_tilt_dagger4
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online

@@ -44,15 +44,19 @@ def test_the_config_names_each_round_after_the_one_before(smoke_cfg):
     from ehil.config import load_params
 
     for cfg in (smoke_cfg, load_params()):  # the smoke profile and the default params.yaml
-        r1, r2, r3 = cfg.train.fill_dagger, cfg.train.fill_dagger2, cfg.train.fill_dagger3
-        assert list(ROUNDS.values()) == ["fill_dagger", "fill_dagger2", "fill_dagger3"] and "earlier_rollouts" not in r1
+        r1, r2, r3, r4 = cfg.train.fill_dagger, cfg.train.fill_dagger2, cfg.train.fill_dagger3, cfg.train.fill_dagger4
+        assert list(ROUNDS.values()) == ["fill_dagger", "fill_dagger2", "fill_dagger3", "fill_dagger4"]
+        assert "earlier_rollouts" not in r1
         assert list(r2.earlier_rollouts) == [r1.rollouts.out_dir] and r2.rollouts.out_dir != r1.rollouts.out_dir
         assert list(r3.earlier_rollouts) == [r1.rollouts.out_dir, r2.rollouts.out_dir]
+        assert list(r4.earlier_rollouts) == [r1.rollouts.out_dir, r2.rollouts.out_dir, r3.rollouts.out_dir]
         assert r2.init_from == "fill_dagger" and r2.rollouts.method == "ehil_fill_reckon"
         assert r3.init_from == "fill_dagger2" and r3.rollouts.method == "ehil_fill_lead"
+        assert r4.init_from == "fill_dagger3" and r4.rollouts.method == "ehil_fill_stream_tilt"
         assert get_method(r2.rollouts.method).networks[-1] == "fill_dagger"  # round 2 pours on round 1's network
         assert get_method(r3.rollouts.method).networks[-1] == "fill_dagger2"  # round 3 on round 2's
-        for before, after in ((r1, r2), (r2, r3)):
+        assert get_method(r4.rollouts.method).networks[-1] == "fill_dagger3"  # round 4 on round 3's
+        for before, after in ((r1, r2), (r2, r3), (r3, r4)):
             assert after.rollouts.seed_offset >= before.rollouts.seed_offset + before.rollouts.trials_per_scene
 
 
@@ -233,11 +237,13 @@ def test_a_sweep_jobs_rounds_write_and_read_its_own_folders(smoke_cfg, tmp_path)
 
     rounds = job_rounds(smoke_cfg, tmp_path / "job")
     first, second = str(tmp_path / "job/fill_rollouts"), str(tmp_path / "job/fill_rollouts2")
+    third = str(tmp_path / "job/fill_rollouts3")
     assert rounds == {"fill_dagger": {"rollouts": {"out_dir": first}},
                       "fill_dagger2": {"rollouts": {"out_dir": second}, "earlier_rollouts": [first]},
-                      "fill_dagger3": {"rollouts": {"out_dir": str(tmp_path / "job/fill_rollouts3")},
-                                       "earlier_rollouts": [first, second]}}
-    assert set(STEPS) == set(ROUNDS) == {"aggregate_fill", "aggregate_fill2", "aggregate_fill3"}
+                      "fill_dagger3": {"rollouts": {"out_dir": third}, "earlier_rollouts": [first, second]},
+                      "fill_dagger4": {"rollouts": {"out_dir": str(tmp_path / "job/fill_rollouts4")},
+                                       "earlier_rollouts": [first, second, third]}}
+    assert set(STEPS) == set(ROUNDS) == {"aggregate_fill", "aggregate_fill2", "aggregate_fill3", "aggregate_fill4"}
 
 
 def test_train_fill_dagger_refuses_a_network_that_is_not_a_fill_network(view_cfg):
@@ -281,6 +287,15 @@ def test_the_third_round_variant_is_ehil_fill_lead_on_its_own_network(dagger_bun
     assert r3.controller_class is lead.controller_class and r3.controller_settings == lead.controller_settings
     with pytest.raises(BundleError, match="fill_dagger3"):
         load_bundle(dagger_bundle / "bundle", methods=["ehil_fill_lead_dagger3"])
+
+
+def test_the_fourth_round_variant_is_ehil_fill_stream_tilt_on_its_own_network(dagger_bundle):
+    r4, stream = get_method("ehil_fill_stream_tilt_dagger4"), get_method("ehil_fill_stream_tilt")
+    assert r4.networks == (*stream.networks[:-1], "fill_dagger4") and r4.views == {"fill_dagger4": "target"}
+    assert r4.training_stages == (*stream.training_stages, "aggregate_fill4", "train_fill_dagger4")
+    assert r4.controller_class is stream.controller_class and r4.controller_settings == stream.controller_settings
+    with pytest.raises(BundleError, match="fill_dagger4"):
+        load_bundle(dagger_bundle / "bundle", methods=["ehil_fill_stream_tilt_dagger4"])
 
 
 def test_a_bundle_with_a_bad_fill_dagger_stop_is_refused_by_field(dagger_bundle, tmp_path):

@@ -187,7 +187,8 @@ def test_the_lead_stop_needs_the_bands_line():
 
 @pytest.mark.parametrize("kwargs", [{"margin": -0.1}, {"margin": 1.0}, {"stall_frames": -1}, {"stall_rise": 0.0},
                                     {"stall_after": 1.5}, {"reckon_frames": 1}, {"reckon_band": (0.9, 0.3)},
-                                    {"lead_s": -0.1}, {"lead_s": 0.28, "reckon_frames": 0}])
+                                    {"lead_s": -0.1}, {"lead_s": 0.28, "reckon_frames": 0}, {"onset_frames": -1},
+                                    {"onset_omega": 0.05}, {"thin_frames": -2}, {"thin_rise": 0.0}, {"thin_below": 0.0}])
 def test_impossible_settings_are_refused(kwargs):
     with pytest.raises(ValueError, match=next(iter(kwargs))):
         paced(**kwargs)
@@ -218,6 +219,48 @@ def test_slowing_down_may_tilt_a_fuller_source_back_below_the_demonstrated_tilts
     assert d.phase == 1 and d.theta >= 0.3 - 1e-9
 
 
+def test_slowing_down_begins_tilting_back_at_least_at_the_onsets_omega():
+    """Table IV's C3: the fill stop comes while F3 still asks to tilt on; M(.) made that state N's
+    slowest tilt back (-0.02 here). With the onset, its first steps tilt back at onset_omega."""
+    omegas = {}
+    for frames in (0, 3):
+        c = paced(onset_frames=frames, onset_omega=-0.05)
+        c.reset(theta0=1.2)
+        c.decide(*POURING, 0.03, 0.5)
+        out = [c.decide(*POURING, 0.03, 0.95) for _ in range(2)]  # the fill stop on the second frame
+        out += [c.decide([0.0, 0.0, 1.0, 0.0], POURING[1], 0.03, 0.96) for _ in range(4)]
+        assert out[1].phase == 2 and all(d.omega_model == pytest.approx(0.03) for d in out)  # the trace keeps F3's
+        omegas[frames] = [d.omega for d in out[1:]]
+        if frames:  # the steps after the one the fill stop began slowing down on
+            assert any(r.startswith("fill 0.950 >= 0.930 on 2 frames") for r in out[1].rules)
+            assert out[2].rules[0] == "slowing down's onset (step 1 of 3): F3's +0.0300 -> -0.0500 rad/s"
+    lo, hi = limits().omega_range(N)
+    assert omegas[0] == pytest.approx([hi] * 5)  # F3's tilt on, clamped to state N's slowest tilt back
+    assert omegas[3] == pytest.approx([hi, -0.05, -0.05, -0.05, hi])
+
+
+def test_a_thinner_stream_than_any_demonstrations_at_a_low_tilt_tilts_the_cup_on():
+    """Table IV's C1: into a target half full at the start F3 asks to tilt back, and M(.) held
+    the cup at its state's slowest omega while the reading barely rose."""
+    def run(readings, theta0=0.3, **kw):
+        c = paced(**{"thin_frames": 4, "thin_rise": 0.04, "thin_below": 0.8, **kw})
+        c.reset(theta0=theta0)
+        return [c.decide(*POURING, -0.02, f) for f in readings]
+    lo, hi = limits().omega_range(5)
+    still = run([0.56] * 8)
+    # The first decision begins pouring (its reading is not yet a pouring one); then 4 are too few: M(F3, s).
+    assert [d.omega for d in still[:5]] == pytest.approx([lo] * 5)
+    assert [d.omega for d in still[5:]] == pytest.approx([hi] * 3)  # the state's upper bound of M(.)
+    # (tilt 0.3 + 5 steps at 0.015 rad/s)
+    assert still[5].rules[1:3] == ["state read from the fill: s = 5", "thin stream: the fill read rose +0.000 < 0.04 "
+                                   "over 4 frames at tilt 0.303 < 0.8 rad: omega' = M(.)'s upper bound 0.1500 of s = 5"]
+    assert all(d.omega_model == pytest.approx(-0.02) for d in still)
+    for readings, theta0 in (([0.56 + 0.011 * i for i in range(8)], 0.3), ([0.56] * 8, 0.85), ([0.2] * 8, 0.3)):
+        other = run(readings, theta0)  # a demonstrated stream, a demonstrated tilt, below the band: F3's, clamped
+        assert not any(r.startswith("thin stream") for d in other for r in d.rules)
+    assert not any(r.startswith("thin stream") for d in run([0.56] * 8, thin_frames=0) for r in d.rules)
+
+
 def test_ehil_fill_lead_is_ehil_fill_reckon_dagger2_with_the_lead_stop():
     from ehil.policy.methods import get_method
 
@@ -230,6 +273,10 @@ def test_ehil_fill_lead_is_ehil_fill_reckon_dagger2_with_the_lead_stop():
     assert tilt.networks == r3.networks and tilt.training_stages == r3.training_stages
     assert tilt.controller_settings == {**r3.controller_settings, "free_tilt_back": True}
     assert r3.controller_settings == lead.controller_settings
+    stream = get_method("ehil_fill_stream_tilt")
+    assert stream.networks == tilt.networks and stream.training_stages == tilt.training_stages
+    assert stream.controller_settings == {**tilt.controller_settings, "onset_frames": 12, "onset_omega": -0.0515,
+                                          "thin_frames": 12, "thin_rise": 0.040, "thin_below": 0.787}
 
 
 weird = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-2, 2))
@@ -238,11 +285,13 @@ probs = lambda n: st.one_of(st.lists(st.floats(0, 1), min_size=n, max_size=n), s
 
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(probs(4), probs(N + 2), weird, weird), min_size=1, max_size=40), st.floats(0.0, 0.49),
-       st.floats(0.0, 0.5), st.integers(1, N), st.sampled_from([0, 2, 12]), st.sampled_from([0, 2, 25]))
-def test_invariants_hold_for_any_model_output_and_any_fill(steps, lam, margin, s_goal, stall_frames, reckon_frames):
+       st.floats(0.0, 0.5), st.integers(1, N), st.sampled_from([0, 2, 12]), st.sampled_from([0, 2, 25]),
+       st.sampled_from([0, 3]), st.sampled_from([0, 4]))
+def test_invariants_hold_for_any_model_output_and_any_fill(steps, lam, margin, s_goal, stall_frames, reckon_frames,
+                                                           onset_frames, thin_frames):
     lim = limits()
     ctl = FillPacedController(lim, lam, retreat_fill=0.93, overshoot=0.03, margin=margin, stall_frames=stall_frames,
-                              reckon_frames=reckon_frames)
+                              reckon_frames=reckon_frames, onset_frames=onset_frames, thin_frames=thin_frames)
     ctl.reset(s_goal=s_goal)
     prev_phase, prev_state, all_read = 0, 0, True
     for pp, ps, w, fill in steps:

@@ -16,7 +16,7 @@ from ehil.config import compose
 STAGES = ("episodes", "world_failure_modes", "ingest", "ingest_target_view", "label", "train_phase", "train_state",
           "train_state_target", "train_fill", "train_action", "train_bc", "evaluate_offline", "tune_lambda", "aggregate_fill",
           "train_fill_dagger", "aggregate_fill2", "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3",
-          "evaluate_online",
+          "aggregate_fill4", "train_fill_dagger4", "evaluate_online",
           "export", "explain", "diagnose")
 
 
@@ -91,7 +91,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     online = yaml.safe_load((proj / "breakdowns/online.json").read_text())
     trials = pd.read_csv(proj / "data/online/trials.csv")
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
-    assert {"ehil", "bc", "ehil_fill_lead_dagger3", "ehil_fill_tilt_back"} <= set(methods) and len(methods) == 12
+    assert {"ehil", "bc", "ehil_fill_stream_tilt", "ehil_fill_stream_tilt_dagger4"} <= set(methods) and len(methods) == 14
     # smoke: 1 trial per scene, seen 18 + unseen 21, every method of the bundle on the same seeds
     assert len(trials[trials.suite == "success"]) == 2 * len(methods)
     assert set(trials[trials.method == "ehil"].seed) >= set(trials[trials.method == "bc"].seed)
@@ -139,6 +139,15 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert doc3["initialised_from"] == "fill_dagger2" and doc3["aggregated"]["rounds"] == 3
     assert doc3["aggregated"]["frames"] == len(rollouts) + len(round2) + len(round3)
     assert "fill_dagger3.onnx" in bundle.manifest["files"]
+    # the fourth: ehil_fill_stream_tilt's rollout on round 3's network into a target not empty at the start
+    round4 = pd.read_parquet(proj / "data/fill_rollouts4/index.parquet")
+    records4 = pd.read_csv(proj / "data/fill_rollouts4/rollouts.csv")
+    assert set(records4.case) == {"round4_initial"} and records4.initial_fill_ml.gt(0).all()
+    assert set(records4.method) == {"ehil_fill_stream_tilt"} and not set(round4.seed) & set(round3.seed)
+    doc4 = io.load(proj / "models/fill_dagger4/model.pt")[1]
+    assert doc4["initialised_from"] == "fill_dagger3" and doc4["aggregated"]["rounds"] == 4
+    assert doc4["aggregated"]["frames"] == len(rollouts) + len(round2) + len(round3) + len(round4)
+    assert "fill_dagger4.onnx" in bundle.manifest["files"]
     assert yaml.safe_load((proj / "metrics/export.json").read_text())["matches_evaluated_bundle"] is True
 
 
@@ -243,7 +252,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     # one child run per method, its figures named as a sweep job's: they chart side by side
     per_method = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{online.info.run_id}'")
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
-    assert sorted(r.data.tags["method"] for r in per_method) == sorted(methods) and len(methods) == 12
+    assert sorted(r.data.tags["method"] for r in per_method) == sorted(methods) and len(methods) == 14
     for r in per_method:
         m = r.data.tags["method"]
         assert r.data.metrics["success.overall.rate"] == online.data.metrics[f"success.{m}.overall.rate"]

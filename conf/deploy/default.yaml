@@ -14,7 +14,11 @@ bundle_dir: bundle
 # ehil_fill_reckon with the fill network after a second round of aggregation, on ehil_fill_reckon's visits;
 # ehil_fill_lead ehil_fill_reckon_dagger2 with a stop that counts the drink still to come at the rate read;
 # ehil_fill_lead_dagger3 ehil_fill_lead after a third round, on its visits in Table IV's situations too;
-# ehil_fill_tilt_back ehil_fill_lead_dagger3 whose slowing down may tilt back below the demonstrated tilts.
+# ehil_fill_tilt_back ehil_fill_lead_dagger3 whose slowing down may tilt back below the demonstrated tilts;
+# ehil_fill_stream_tilt ehil_fill_tilt_back whose slowing down begins tilting back at least as fast as the
+# slowest demonstrator's, and whose cup tilts on while its stream is thinner than any demonstration's;
+# ehil_fill_stream_tilt_dagger4 ehil_fill_stream_tilt after a fourth round, on its visits.
 methods: [ehil, bc, ehil_target_view, ehil_fill_stop, ehil_fill_dagger, ehil_fill_paced, ehil_fill_stall,
-  ehil_fill_reckon, ehil_fill_reckon_dagger2, ehil_fill_lead, ehil_fill_lead_dagger3, ehil_fill_tilt_back]
+  ehil_fill_reckon, ehil_fill_reckon_dagger2, ehil_fill_lead, ehil_fill_lead_dagger3, ehil_fill_tilt_back,
+  ehil_fill_stream_tilt, ehil_fill_stream_tilt_dagger4]
 registered_model: ehil-pouring  # MLflow model registry name

@@ -27,9 +27,8 @@ import numpy as np
 import pandas as pd
 
 from ehil.evaluation import online
-from ehil.rollout.trial import Trial, run_trial
+from ehil.rollout.trial import Trial, mid_state_ml, run_trial, topped_up
 from ehil.sim.scenes import get_scene
-from ehil.sim.world import Addition
 from ehil.vocabulary import crop_view, on_stride
 
 SUITE = "aggregate"
@@ -37,7 +36,8 @@ SUITE = "aggregate"
 
 # The rounds of aggregation: stage -> the fill network it aggregates for, whose config node
 # train.<network> says the rollouts (and, from the second round on, the earlier rounds' folders).
-ROUNDS = {"aggregate_fill": "fill_dagger", "aggregate_fill2": "fill_dagger2", "aggregate_fill3": "fill_dagger3"}
+ROUNDS = {"aggregate_fill": "fill_dagger", "aggregate_fill2": "fill_dagger2", "aggregate_fill3": "fill_dagger3",
+          "aggregate_fill4": "fill_dagger4"}
 
 
 # What a rollout pours into (``train.<network>.rollouts.situations``): an empty target, as the
@@ -58,10 +58,10 @@ def situated(trial: Trial, situation: str, n_states: int) -> Trial:
     k = get_scene(trial.scene).container.capacity * 1e6 / int(n_states)
     case = f"{trial.case}_{situation}"
     if situation == "initial":
-        return replace(trial, case=case, initial_fill_ml=(int(rng.integers(2, int(n_states) - 2)) - 0.5) * k)
+        return replace(trial, case=case, initial_fill_ml=mid_state_ml(int(rng.integers(2, int(n_states) - 2)), k))
     k1 = int(rng.integers(2, 5))
     k2 = k1 + int(rng.integers(1, 3))
-    return replace(trial, case=case, additions=(Addition(0.0, (k2 - k1) * k, situation, 1.0, (k1 - 0.5) * k),))
+    return replace(trial, case=case, additions=(topped_up(situation, k1, k2, k),))
 
 
 def plan_rollouts(scenes, trials_per_scene: int, seed: int, seed_offset: int, method: str,

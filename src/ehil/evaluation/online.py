@@ -32,9 +32,9 @@ from ehil.evaluation.lambda_tuning import read_tuned_lambda
 from ehil.plotting import pyplot, save_figure
 from ehil.policy.constraints import limits_from_labels
 from ehil.policy.methods import get_method
-from ehil.rollout.trial import Trial, run_trial, write_trial_video
+from ehil.rollout.trial import Trial, mid_state_ml, run_trial, topped_up, write_trial_video
 from ehil.sim.scenes import get_scene
-from ehil.sim.world import SPILL_CAUSES, Addition, PhysicsConfig
+from ehil.sim.world import SPILL_CAUSES, PhysicsConfig
 from ehil.vocabulary import CAMERA_RESOLUTION
 
 FAILURE_KINDS = (*SPILL_CAUSES, "underfill")
@@ -89,11 +89,10 @@ def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> lis
             for method in (m for m in methods if get_method(m).uses_lambda):
                 if "initial_state" in c:  # Situation A: start in the middle of state k
                     add(Trial("adaptability", str(case), int(c.scene), seed(c.scene, 50 + i), method,
-                              initial_fill_ml=(int(c.initial_state) - 0.5) * k))
+                              initial_fill_ml=mid_state_ml(c.initial_state, k)))
                 else:  # Situation B: at state k1 someone adds what lifts the level to state k2
-                    at = (int(c.k1) - 1 + 0.5) * k
                     add(Trial("adaptability", str(case), int(c.scene), seed(c.scene, 50 + i), method,
-                              additions=(Addition(0.0, (int(c.k2) - int(c.k1)) * k, str(c.kind), 1.0, at),)))
+                              additions=(topped_up(c.kind, c.k1, c.k2, k),)))
     m = ev.manipulability
     for c in m.cases:
         for i in range(int(m.trials_per_case)):
@@ -281,7 +280,8 @@ METHOD_COLORS = {"ehil": "#1f77b4", "bc": "#d62728", "ehil_target_view": "#2ca02
                  "ehil_fill_dagger": "#8c564b", "ehil_fill_paced": "#e377c2", "ehil_fill_stall": "#17becf",
                  "ehil_fill_reckon": "#bcbd22", "ehil_fill_reckon_dagger2": "#ff7f0e",
                  "ehil_fill_lead": "#393b79", "ehil_fill_lead_dagger3": "#637939",
-                 "ehil_fill_tilt_back": "#843c39"}
+                 "ehil_fill_tilt_back": "#843c39", "ehil_fill_stream_tilt": "#7b4173",
+                 "ehil_fill_stream_tilt_dagger4": "#e7969c"}
 
 
 def plot_success(records: pd.DataFrame, out: Path) -> Path:

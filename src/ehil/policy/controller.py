@@ -280,12 +280,22 @@ class FillPacedController(FillStopController):
     longer shows: the robot's stream changes little over the last second of a pour.
     With ``free_tilt_back``, slowing down and leaving may tilt the cup back below the phase's
     demonstrated range (``_move``).
+    With ``onset_frames`` > 0, the ``onset_frames`` steps after the one slowing down began on tilt
+    back at least at ``onset_omega`` (F3's omega is capped there before M(.)): a stop the fill decided comes while F3
+    still sees a pouring frame and asks to tilt on, which M(.) turned into state N's slowest tilt
+    back, while the stream ran on; ``onset_omega`` is the slowest of the demonstrators' mean tilt
+    back over their first ``onset_frames`` frames of slowing down.
+    With ``thin_frames`` > 0, while pouring with the reading within ``reckon_band`` and the cup
+    tilted less than ``thin_below``, a reading that rose less than ``thin_rise`` over the last
+    ``thin_frames`` readings (a thinner stream than any demonstration's there) sets F3's omega to
+    the upper bound of M(.) for the fill's state: the cup tilts on, at a demonstrated speed, until
+    the stream is one the demonstrations poured.
     With ``lead_s`` > 0 and ``reckon_frames`` > 0, one more (the lead stop): while pouring, the fill
     (reckoned above the band, read within it) plus what the band's rate brings in ``lead_s`` more,
     the drink still to arrive after the stop, is what reaches the demonstrators' final fill,
     ``stop_fill + overshoot``. At the demonstrators' own rate it stops where the fill stop does
     (``lead_s`` is what arrived after they began to slow down over their rate then); a faster
-    stream, of a small target under a large source, stops earlier by what it brings more.
+    stream stops earlier by what it brings more.
     Not the paper's: issue 12's diagnosis found F1 and F2 read a target that is not empty at the
     start as full (the demonstrations show drink in the target only at their end), so the robot
     never poured (Table IV, C1), and F1 slowed down early on seen scenes (underfills); and that
@@ -298,7 +308,9 @@ class FillPacedController(FillStopController):
                  retreat_fill: float = 0.93, overshoot: float = 0.03, frames: int = 2, margin: float = 0.05,
                  stall_frames: int = 0, stall_rise: float = 0.01, stall_after: float = 0.05,
                  stall_above: float = 0.5, reckon_frames: int = 0, reckon_band: tuple = (0.3, 0.9),
-                 lead_s: float = 0.0, free_tilt_back: bool = False):
+                 lead_s: float = 0.0, free_tilt_back: bool = False, onset_frames: int = 0,
+                 onset_omega: float = -0.05, thin_frames: int = 0, thin_rise: float = 0.04,
+                 thin_below: float = 0.8):
         if not 0.0 <= margin < 1.0:
             raise ValueError(f"margin {margin} must lie in [0, 1): a fraction of the capacity below the stop")
         fractions = 0.0 < stall_rise < 1.0 and 0.0 <= stall_after < 1.0 and 0.0 <= stall_above < 1.0
@@ -313,6 +325,14 @@ class FillPacedController(FillStopController):
         if not 0.0 <= float(lead_s) <= 5.0 or (float(lead_s) > 0.0 and not int(reckon_frames)):
             raise ValueError(f"lead_s {lead_s} must lie in [0, 5] seconds (0: no lead stop), and a lead stop needs "
                              f"reckon_frames (the band's rate)")
+        if int(onset_frames) < 0 or not -5.0 <= float(onset_omega) < 0.0:
+            raise ValueError(f"onset_frames {onset_frames} must be >= 0 (0: slowing down as M(.) has it) and "
+                             f"onset_omega {onset_omega} a tilt back in [-5, 0) rad/s")
+        if int(thin_frames) < 0 or not 0.0 < float(thin_rise) < 1.0 or not 0.0 < float(thin_below) <= math.pi / 2:
+            raise ValueError(f"thin_frames {thin_frames} must be >= 0 (0: no thin-stream rule), thin_rise {thin_rise} "
+                             f"a fraction of the capacity in (0, 1) and thin_below {thin_below} a tilt in (0, pi/2] rad")
+        self.onset_frames, self.onset_omega = int(onset_frames), float(onset_omega)
+        self.thin_frames, self.thin_rise, self.thin_below = int(thin_frames), float(thin_rise), float(thin_below)
         self.reckon_frames, self.reckon_band, self.lead_s = int(reckon_frames), (lo, hi), float(lead_s)
         self.free_tilt_back = bool(free_tilt_back)
         self.margin = float(margin)
@@ -325,6 +345,7 @@ class FillPacedController(FillStopController):
         super().reset(theta0, s_goal=s_goal, goal_ml=goal_ml, capacity_ml=capacity_ml, lam=lam)
         self.pour_readings: list[float] = []  # the usable readings while pouring, for the stall stop
         self.band_readings: list[tuple[int, float]] = []  # (step, reading) within reckon_band while pouring
+        self.slowing_steps = 0  # steps decided in slowing down, for the onset
 
     def _move(self, omega: float, rules: list) -> float:
         """M(.)'s theta clamp, except that with ``free_tilt_back`` a cup tilting back (omega < 0)
@@ -348,6 +369,12 @@ class FillPacedController(FillStopController):
         last, before, first = np.mean(r[-k:]), np.mean(r[-2 * k:-k]), np.mean(r[:k])
         return bool(last - first >= self.stall_after and last - before < self.stall_rise)
 
+    def _thin(self) -> bool:
+        k, r, (lo, hi) = self.thin_frames, self.pour_readings, self.reckon_band
+        if not k or len(r) <= k or not lo <= r[-1] <= hi or self.theta >= self.thin_below:
+            return False
+        return bool(r[-1] - r[-1 - k] < self.thin_rise)
+
     def _reckoned(self, step: int, f: float) -> tuple[float | None, float | None]:
         """(the fill reckoned at ``step`` along the line through the last ``reckon_frames`` band
         readings once the reading ``f`` is above the band, else None; that line's rate per step,
@@ -367,6 +394,7 @@ class FillPacedController(FillStopController):
 
     def decide(self, phase_probs, state_probs, omega_model: float, fill: float | None = None) -> Decision:
         f = float("nan") if fill is None else float(fill)
+        omega_model = raw_omega = float("nan") if omega_model is None else float(omega_model)
         raw = _as_list(phase_probs), _as_list(state_probs)  # the trace keeps what F1 and F2 said
         rules = []
         if self.phase == 1 and math.isfinite(f):
@@ -398,7 +426,20 @@ class FillPacedController(FillStopController):
             s = int(min(1 + math.floor(clamp(f, 0.0, 1.0) * self.n), self.n - 1))
             state_probs = np.eye(self.n + 2)[s]
             rules.append(f"state read from the fill: s = {s}")
+            if self.phase == 1 and self._thin():
+                omega_model = self.limits.omega_range(s)[1]
+                k, r = self.thin_frames, self.pour_readings
+                rules.append(f"thin stream: the fill read rose {r[-1] - r[-1 - k]:+.3f} < {self.thin_rise} over {k} "
+                             f"frames at tilt {self.theta:.3f} < {self.thin_below} rad: omega' = M(.)'s upper bound "
+                             f"{omega_model:.4f} of s = {s}")
+        # The onset's steps follow the one slowing down began on (whichever rule or F1 began it).
+        if self.phase == 2 and 1 <= self.slowing_steps <= self.onset_frames and omega_model > self.onset_omega:
+            omega_model = self.onset_omega  # (a NaN F3 is left to the base's slowest omega)
+            rules.append(f"slowing down's onset (step {self.slowing_steps} of {self.onset_frames}): F3's "
+                         f"{raw_omega:+.4f} -> {self.onset_omega:+.4f} rad/s")
         d = super().decide(phase_probs, state_probs, omega_model, f)
+        self.slowing_steps += int(d.phase == 2)
         d.phase_probs, d.state_probs = raw
+        d.omega_model = raw_omega  # the trace keeps what F3 said
         d.rules[0:0] = rules
         return d

@@ -499,9 +499,10 @@ class EhilFillReckonDagger2(EhilFillReckon):
 
 class EhilFillLead(EhilFillReckonDagger2):
     """``ehil_fill_reckon_dagger2`` with the lead stop of ``FillPacedController`` and the stall
-    stop only near the brim. Issue 12: a small target under a large source fills at about twice
-    the demonstrators' rate (Table IV's C7: 0.20-0.25 of the capacity a second at the stop, the
-    demonstrations 0.10-0.14), so the drink still to come after a stop at the demonstrators' fill
+    stop only near the brim. Issue 12: in Table IV's C7 (an 86-ml bowl, drink added while it
+    pours) the bowl filled at about twice the demonstrators' rate at the stop (0.17-0.25 of the
+    capacity a second, the demonstrations 0.10-0.14; why, not traced), so the drink still to come
+    after a stop at the demonstrators' fill
     ran over the brim (8 of 10); and the stall stop ended pours at half full where the reading,
     not the level, stood still (ice in the target, C6 and C8: 6 underfills). The networks, the
     other rules and their settings are ehil_fill_reckon_dagger2's."""
@@ -553,6 +554,53 @@ class EhilFillTiltBack(EhilFillLeadDagger3):
     controller_settings = {**EhilFillLeadDagger3.controller_settings, "free_tilt_back": True}
 
 
+class EhilFillStreamTilt(EhilFillTiltBack):
+    """``ehil_fill_tilt_back`` whose tilt follows the stream where F3 misreads the pour: slowing
+    down begins with the cup tilting back at least as fast as the slowest demonstrator's did, and
+    a stream thinner than any demonstration's at a tilt below theirs tilts the cup on (the onset
+    and the thin-stream rule of ``FillPacedController``). Issue 12: F3 acts on F2's features,
+    which show the target's fill, and the demonstrators' omega at each fill belongs to their
+    source's state then. When a fill rule stops the pour, F3 still sees a pouring frame and asks
+    to tilt on, and M(.) made that state N's slowest tilt back (-0.021 rad/s): the stream ran on for
+    0.4 s (Table IV's C3, a bowl a third full at the start: 7 ml more after a stop at 0.91). Into a
+    target half full at the start (C1) F3 asks to tilt back, and M(.) held the cup at 0.3 rad, at
+    the state's slowest omega, pouring a tenth of a demonstration's rate, until the stall stop
+    ended it at 0.71-0.80 full. The networks, the other rules and their settings are
+    ehil_fill_tilt_back's."""
+
+    name = "ehil_fill_stream_tilt"
+    controller_settings = {
+        **EhilFillTiltBack.controller_settings,
+        # The 249 training demonstrations' labels (data/labelled): their mean omega over their first 12 frames
+        # (0.48 s) of slowing down, median -0.094 rad/s, the slowest -0.0515 (over 6 frames -0.072, over 25 -0.042).
+        "onset_frames": 12,
+        "onset_omega": -0.0515,
+        # The same demonstrations while pouring with the target 30-90 % full (33,683 frames, the reckoned stop's
+        # band): the true fill rose at least 0.040 of the capacity in 12 frames (0.5 % quantile 0.043), with the
+        # cup tilted at least 0.787 rad. A slower rise at a lower tilt is a stream none of them poured.
+        "thin_frames": 12,
+        "thin_rise": 0.040,
+        "thin_below": 0.787,
+    }
+
+
+
+class EhilFillStreamTiltDagger4(EhilFillStreamTilt):
+    """``ehil_fill_stream_tilt`` with its fill network after a fourth round of data aggregation:
+    stage aggregate_fill4 runs ehil_fill_stream_tilt on round 3's network in the training scenes,
+    in round 3's situations, and stage train_fill_dagger4 trains round 3's network on those, the
+    earlier rounds' and the demonstrations. DAgger's next round (issue 12: rate against rounds):
+    the controller now deployed pours and stops otherwise than ehil_fill_lead did, so it visits
+    other states; in scene 19's bowl, a third full at the start (Table IV's C3), round 3's network
+    read the level 3.2 points low at 0.90-0.95 full and 8.8 above. The rules and their settings
+    are ehil_fill_stream_tilt's."""
+
+    name = "ehil_fill_stream_tilt_dagger4"
+    fill_network = "fill_dagger4"
+    networks = (*Ehil.networks, "fill_dagger4")
+    training_stages = (*EhilFillLeadDagger3.training_stages, "aggregate_fill4", "train_fill_dagger4")
+    views = {"fill_dagger4": "target"}
+
 METHODS: dict[str, Method] = {}
 
 
@@ -576,6 +624,8 @@ register(EhilFillReckonDagger2())
 register(EhilFillLead())
 register(EhilFillLeadDagger3())
 register(EhilFillTiltBack())
+register(EhilFillStreamTilt())
+register(EhilFillStreamTiltDagger4())
 
 
 def networks_of(methods) -> list[str]:

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from ehil.sim.world import Perturbations, PouringWorld, ResetOptions
+from ehil.sim.world import Addition, Perturbations, PouringWorld, ResetOptions
 from ehil.vocabulary import CAMERA_RESOLUTION, FPS, PHASE_COLORS, PHASE_NAMES
 from ehil.vocabulary.video import VideoWriter
 
@@ -44,6 +44,18 @@ class Trial:
     def options(self) -> ResetOptions:
         return ResetOptions(initial_fill_ml=self.initial_fill_ml, additions=tuple(self.additions), goal_ml=self.goal_ml,
                             perturbations=Perturbations.from_names(self.perturbations))
+
+
+def mid_state_ml(state: int, k_ml: float) -> float:
+    """The target's volume in the middle of state ``state`` (s = 1 + floor(V / k), k = V_all / N),
+    where Table IV's situations start a target or add to it."""
+    return (int(state) - 0.5) * float(k_ml)
+
+
+def topped_up(kind: str, k1: int, k2: int, k_ml: float) -> Addition:
+    """Table IV's Situation B: once the target is in the middle of state ``k1``, ``kind`` ("drink"
+    or "ice") is added over 1 s, lifting it to state ``k2``."""
+    return Addition(0.0, (int(k2) - int(k1)) * float(k_ml), str(kind), 1.0, mid_state_ml(k1, k_ml))
 
 
 @dataclass
