@@ -280,22 +280,15 @@ def test_the_second_round_variant_is_ehil_fill_reckon_on_its_own_network(dagger_
         load_bundle(dagger_bundle / "bundle", methods=["ehil_fill_reckon_dagger2"])
 
 
-def test_the_third_round_variant_is_ehil_fill_lead_on_its_own_network(dagger_bundle):
-    r3, lead = get_method("ehil_fill_lead_dagger3"), get_method("ehil_fill_lead")
-    assert r3.networks == (*lead.networks[:-1], "fill_dagger3") and r3.views == {"fill_dagger3": "target"}
-    assert r3.training_stages == (*lead.training_stages, "aggregate_fill3", "train_fill_dagger3")
-    assert r3.controller_class is lead.controller_class and r3.controller_settings == lead.controller_settings
-    with pytest.raises(BundleError, match="fill_dagger3"):
-        load_bundle(dagger_bundle / "bundle", methods=["ehil_fill_lead_dagger3"])
-
-
-def test_the_fourth_round_variant_is_ehil_fill_stream_tilt_on_its_own_network(dagger_bundle):
-    r4, stream = get_method("ehil_fill_stream_tilt_dagger4"), get_method("ehil_fill_stream_tilt")
-    assert r4.networks == (*stream.networks[:-1], "fill_dagger4") and r4.views == {"fill_dagger4": "target"}
-    assert r4.training_stages == (*stream.training_stages, "aggregate_fill4", "train_fill_dagger4")
-    assert r4.controller_class is stream.controller_class and r4.controller_settings == stream.controller_settings
-    with pytest.raises(BundleError, match="fill_dagger4"):
-        load_bundle(dagger_bundle / "bundle", methods=["ehil_fill_stream_tilt_dagger4"])
+@pytest.mark.parametrize("name, base, n", [("ehil_fill_lead_dagger3", "ehil_fill_lead", 3),
+                                           ("ehil_fill_stream_tilt_dagger4", "ehil_fill_stream_tilt", 4)])
+def test_a_later_rounds_variant_is_its_base_method_on_its_own_network(dagger_bundle, name, base, n):
+    later, before, network = get_method(name), get_method(base), f"fill_dagger{n}"
+    assert later.networks == (*before.networks[:-1], network) and later.views == {network: "target"}
+    assert later.training_stages == (*before.training_stages, f"aggregate_fill{n}", f"train_fill_dagger{n}")
+    assert later.controller_class is before.controller_class and later.controller_settings == before.controller_settings
+    with pytest.raises(BundleError, match=network):  # a bundle without its network is refused by name
+        load_bundle(dagger_bundle / "bundle", methods=[name])
 
 
 def test_a_bundle_with_a_bad_fill_dagger_stop_is_refused_by_field(dagger_bundle, tmp_path):
