@@ -385,7 +385,9 @@ def test_metrics_hold_the_headline_and_breakdowns_the_rest(repro):
     shown = run(*dvc, "metrics", "show", "--json")
     assert shown.returncode == 0, shown.stderr
     flat = {f"{f}:{k}": v for f, d in json.loads(shown.stdout)[""]["data"].items() for k, v in _leaves(d["data"])}
-    assert len(flat) < 300, f"{len(flat)} metrics columns"  # the headline of 7 methods is 204; every leaf, ~1,500
+    methods = len(json.loads((proj / "metrics/online.json").read_text())["success"])
+    # The headline is about 76 columns and 18 per method (7 methods: 204, 14: 332); every leaf, ~1,500.
+    assert len(flat) < 80 + 20 * methods, f"{len(flat)} metrics columns for {methods} methods"
     breakdowns = {"per_scene", "per_scene_test", "per_scene_lambda", "ehil_per_scene", "ehil_per_shape", "grid",
                   "perturbations", "bundle_files_sha256", "files", "failures", "spilled_by_cause_ml"}
     assert not [k for k in flat if breakdowns & set(k.replace(":", ".").split("."))]
