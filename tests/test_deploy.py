@@ -332,6 +332,29 @@ def test_a_registered_variant_runs_on_its_base_methods_networks(tiny_bundle):
         write_bundle(tiny_bundle / "no_lambda", tiny_bundle / "models", limits(3.5), None, (64, 48))
 
 
+def test_a_network_several_methods_run_on_is_exported_once(tiny_bundle, monkeypatch):
+    import ehil.deploy.export as export
+    from ehil.policy.methods import METHODS, Ehil, register
+
+    class Shared(Ehil):  # a variant on EHIL's networks, as every ehil_fill_* is
+        name = "ehil_shared_test"
+
+    exported, real = [], export.export_onnx
+    monkeypatch.setattr(export, "export_onnx", lambda module, x, path, outputs: exported.append(path.name)
+                        or real(module, x, path, outputs))
+    register(Shared())
+    try:
+        out = write_bundle(tiny_bundle / "shared", tiny_bundle / "models", limits(3.5), 0.2, (64, 48),
+                           methods=("ehil", "ehil_shared_test", "bc"), extra={"git_commit": "test"})
+    finally:
+        METHODS.pop("ehil_shared_test")
+    assert sorted(exported) == ["action.onnx", "bc.onnx", "phase.onnx", "state.onnx"]  # each once
+    shared, alone = (json.loads((d / "manifest.json").read_text()) for d in (out, tiny_bundle / "bundle"))
+    assert shared["methods"] == ["ehil", "ehil_shared_test", "bc"]
+    # The same files (ONNX export is deterministic) and the same descriptions as the bundle of EHIL and BC.
+    assert shared["files"] == alone["files"] and shared["models"] == alone["models"]
+
+
 def test_the_tuned_lambda_is_read_from_beside_the_networks(tmp_path):
     import json
 

@@ -42,12 +42,14 @@ def write_bundle(out_dir, models_dir, limits, lam: float | None, resolution, fps
         raise ValueError(f"methods {sorted(methods)}: expected some of {sorted(METHODS)}")
     if lam is None and any(get_method(m).uses_lambda for m in methods):
         raise ValueError(f"methods {list(methods)}: a lambda for B(.) is needed (stage tune_lambda chooses it)")
-    exported, info = [], {}
+    exported, info = {}, {}
     for method in methods:
         modules, minfo = get_method(method).export_modules(models_dir)
-        exported += modules
+        for e in modules:  # a network several methods run on (every EHIL variant's F1, F2, F3) is exported once
+            exported[e.name] = e
         for k, v in minfo.items():
             info.setdefault(k, v)
+    exported = list(exported.values())
     n_states = info["n_states"]
     w, h = (int(v) for v in resolution)
     views = info.get("views", {})  # crops of the frame some networks read, each at its own resolution

@@ -563,9 +563,9 @@ class EhilFillStreamTilt(EhilFillTiltBack):
     source's state then. When a fill rule stops the pour, F3 still sees a pouring frame and asks
     to tilt on, and M(.) made that state N's slowest tilt back (-0.021 rad/s): the stream ran on for
     0.4 s (Table IV's C3, a bowl a third full at the start: 7 ml more after a stop at 0.91). Into a
-    target half full at the start (C1) F3 asks to tilt back, and M(.) held the cup at 0.3 rad, at
-    the state's slowest omega, pouring a tenth of a demonstration's rate, until the stall stop
-    ended it at 0.71-0.80 full. The networks, the other rules and their settings are
+    target half full at the start (C1) F3 asks to tilt back, and M(.) made that the state's slowest
+    tilt on: the cup crept from 0.28 to 0.58 rad in 20 s, pouring a tenth of a demonstration's
+    rate, until the stall stop ended it at 0.71-0.80 full. The networks, the other rules and their settings are
     ehil_fill_tilt_back's."""
 
     name = "ehil_fill_stream_tilt"
