@@ -3,11 +3,12 @@ unit of work, and the rounds' rollouts'), part by part, on one core: the world's
 rendering of the camera frame, the runtime's preprocessing (resize, crop of the views), the
 bundle's ONNX networks in ONNX Runtime (one thread each, as evaluate_online's workers run
 them), the method's decision (B(.), M(.), Algorithm 2 and a variant's rules), and the rest
-(the trial's record and trace); and, apart, the annotated H.264 video evaluate_online writes of
-a suite's first trial per method (``evaluate.videos_per_suite``), on the first trial. Runs the first trials of the success suite's plan (the same
-scenes and world seeds as evaluate_online) with the trained bundle of stage export. Prints a
-table per method (ms per step and share of the trial) and the success suite's cost at that
-rate; the last line is the figures as JSON.
+(the trial's record and trace); and, apart, the annotated H.264 video that evaluate_online
+writes of a suite's first trial per method (``evaluate.videos_per_suite``), timed on the first
+trial. Runs the first trials of the success suite's plan (the same scenes and world seeds as
+evaluate_online, spread over its scenes) with the trained bundle of stage export. Prints a
+table per method (ms per step and share of the trial) and what evaluate_online's planned
+trials cost at those methods' mean rate; the last line is the figures as JSON.
 
     python benchmarks/trial_profile.py [--trials 8] [--methods ehil,bc,ehil_fill_stream_tilt]
 """
