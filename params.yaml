@@ -162,7 +162,6 @@ train:
     fill_dagger: 2
     fill_dagger2: 2
     fill_dagger3: 2
-    fill_dagger4: 2
   bc_horizon_s: 0.4
   action_phases:
   - 1
@@ -279,46 +278,6 @@ train:
       - initial
       - drink
       - ice
-  fill_dagger4:
-    init_from: fill_dagger3
-    lr: 0.0001
-    earlier_rollouts:
-    - data/fill_rollouts
-    - data/fill_rollouts2
-    - data/fill_rollouts3
-    rollouts:
-      out_dir: data/fill_rollouts4
-      method: ehil_fill_stream_tilt
-      scenes:
-      - 1
-      - 2
-      - 3
-      - 4
-      - 5
-      - 6
-      - 7
-      - 8
-      - 9
-      - 10
-      - 11
-      - 12
-      - 13
-      - 14
-      - 15
-      - 16
-      - 17
-      - 18
-      - 19
-      - 20
-      trials_per_scene: 4
-      seed_offset: 800
-      keep_stride: 4
-      keep_above: 0.8
-      situations:
-      - empty
-      - initial
-      - drink
-      - ice
 trainer:
   _target_: lightning.Trainer
   accelerator: cpu
@@ -355,18 +314,7 @@ deploy:
   methods:
   - ehil
   - bc
-  - ehil_target_view
-  - ehil_fill_stop
-  - ehil_fill_dagger
-  - ehil_fill_paced
-  - ehil_fill_stall
-  - ehil_fill_reckon
-  - ehil_fill_reckon_dagger2
-  - ehil_fill_lead
-  - ehil_fill_lead_dagger3
-  - ehil_fill_tilt_back
   - ehil_fill_stream_tilt
-  - ehil_fill_stream_tilt_dagger4
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online

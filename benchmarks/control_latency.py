@@ -2,9 +2,10 @@
 preprocessing, the bundle's ONNX networks in ONNX Runtime on one thread, B(.) and M(.)) for
 EHIL, BC, EHIL with F2 on the target's view (ehil_target_view) and EHIL with the fill stop
 (ehil_fill_stop; ehil_fill_dagger, ehil_fill_paced, ehil_fill_stall, ehil_fill_reckon,
-ehil_fill_reckon_dagger2, ehil_fill_lead, ehil_fill_lead_dagger3, ehil_fill_tilt_back,
-ehil_fill_stream_tilt and ehil_fill_stream_tilt_dagger4 run the same networks' shapes), per profile, on one CPU core. Networks are untrained (random
-weights): the cost does not depend on the weights. The last line is the figures as JSON.
+ehil_fill_reckon_dagger2, ehil_fill_lead, ehil_fill_lead_dagger3, ehil_fill_tilt_back and
+ehil_fill_stream_tilt run the same networks' shapes), per profile, on one CPU core. Networks are
+untrained (random weights): the cost does not depend on the weights. The last line is the
+figures as JSON.
 
     python benchmarks/control_latency.py [--steps 300] [--profiles default,paper]
 
@@ -31,8 +32,7 @@ from ehil.policy.constraints import SafetyLimits
 
 METHODS = ("ehil", "bc", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_paced", "ehil_fill_stall",
            "ehil_fill_reckon", "ehil_fill_reckon_dagger2", "ehil_fill_lead", "ehil_fill_lead_dagger3",
-           "ehil_fill_tilt_back", "ehil_fill_stream_tilt",
-           "ehil_fill_stream_tilt_dagger4")
+           "ehil_fill_tilt_back", "ehil_fill_stream_tilt")
 STATS = {"n_states": 8, "omega_bounds_per_state": {str(s): [-1.0, 1.0] for s in range(10)},
          "theta_bounds_per_phase": {str(c): [0.0, 1.5] for c in range(4)}, "omega_approach": 0.5, "omega_leave": -0.6}
 
@@ -50,7 +50,7 @@ def bundle_for(profile: str, out: Path) -> tuple[Path, tuple[int, int], tuple[in
                              ("state_target", io.build("state", model_cfg, n), {"view": view}),
                              *((kind, io.build("fill", model_cfg, n),
                                 {"view": view, "retreat_fill": 0.93, "overshoot": 0.03, "consecutive_frames": 2})
-                               for kind in ("fill", "fill_dagger", "fill_dagger2", "fill_dagger3", "fill_dagger4"))):
+                               for kind in ("fill", "fill_dagger", "fill_dagger2", "fill_dagger3"))):
         arch = "state" if kind == "state_target" else "fill" if kind.startswith("fill") else kind  # its architecture
         io.save(out / "models" / kind / "model.pt", net, arch, model_cfg, n, **extra)
     write_bundle(out / "bundle", out / "models", SafetyLimits.from_stats(STATS, alpha_max=3.5), 0.2,

@@ -81,7 +81,7 @@ def write_untrained_networks(models_dir, model_cfg: dict, n_states: int, view: d
             ("bc", io.build("bc", model_cfg, n_states), "bc", {"output_scale": 1.0, "horizon_s": 0.4})]
     if view is not None:
         nets.append(("state_target", io.build("state", model_cfg, n_states), "state", {"view": view}))
-        for folder in ("fill", "fill_dagger", "fill_dagger2", "fill_dagger3", "fill_dagger4"):  # each with its own random weights
+        for folder in ("fill", "fill_dagger", "fill_dagger2", "fill_dagger3"):  # each with its own random weights
             nets.append((folder, io.build("fill", model_cfg, n_states), "fill",
                          {"view": view, "retreat_fill": 0.93, "overshoot": 0.03, "consecutive_frames": 2}))
     for folder, net, kind, extra in nets:

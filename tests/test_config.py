@@ -22,6 +22,17 @@ def test_profiles_change_what_they_should():
     assert len(smoke.data.episodes.seen_scenes) < 20
 
 
+def test_the_ablation_ships_every_registered_method_and_otherwise_the_default_bundle():
+    from ehil.policy.methods import METHODS
+
+    default = OmegaConf.to_container(compose(config_dir=ROOT / "conf").deploy, resolve=True)
+    ablation = OmegaConf.to_container(compose(["deploy=ablation"], config_dir=ROOT / "conf").deploy, resolve=True)
+    # every registered variant beside the paper's EHIL (a new one is measured there, on the same trials) ...
+    assert ablation["methods"][:2] == ["ehil", "bc"] and sorted(ablation["methods"]) == sorted(METHODS)
+    assert set(default["methods"]) < set(ablation["methods"])  # ... the default's among them
+    assert {**ablation, "methods": default["methods"]} == default  # and nothing else changed
+
+
 def test_load_params_applies_dotted_overrides(tmp_path):
     p = tmp_path / "params.yaml"
     p.write_text((ROOT / "params.yaml").read_text())

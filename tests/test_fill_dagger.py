@@ -44,19 +44,16 @@ def test_the_config_names_each_round_after_the_one_before(smoke_cfg):
     from ehil.config import load_params
 
     for cfg in (smoke_cfg, load_params()):  # the smoke profile and the default params.yaml
-        r1, r2, r3, r4 = cfg.train.fill_dagger, cfg.train.fill_dagger2, cfg.train.fill_dagger3, cfg.train.fill_dagger4
-        assert list(ROUNDS.values()) == ["fill_dagger", "fill_dagger2", "fill_dagger3", "fill_dagger4"]
+        r1, r2, r3 = cfg.train.fill_dagger, cfg.train.fill_dagger2, cfg.train.fill_dagger3
+        assert list(ROUNDS.values()) == ["fill_dagger", "fill_dagger2", "fill_dagger3"]
         assert "earlier_rollouts" not in r1
         assert list(r2.earlier_rollouts) == [r1.rollouts.out_dir] and r2.rollouts.out_dir != r1.rollouts.out_dir
         assert list(r3.earlier_rollouts) == [r1.rollouts.out_dir, r2.rollouts.out_dir]
-        assert list(r4.earlier_rollouts) == [r1.rollouts.out_dir, r2.rollouts.out_dir, r3.rollouts.out_dir]
         assert r2.init_from == "fill_dagger" and r2.rollouts.method == "ehil_fill_reckon"
         assert r3.init_from == "fill_dagger2" and r3.rollouts.method == "ehil_fill_lead"
-        assert r4.init_from == "fill_dagger3" and r4.rollouts.method == "ehil_fill_stream_tilt"
         assert get_method(r2.rollouts.method).networks[-1] == "fill_dagger"  # round 2 pours on round 1's network
         assert get_method(r3.rollouts.method).networks[-1] == "fill_dagger2"  # round 3 on round 2's
-        assert get_method(r4.rollouts.method).networks[-1] == "fill_dagger3"  # round 4 on round 3's
-        for before, after in ((r1, r2), (r2, r3), (r3, r4)):
+        for before, after in ((r1, r2), (r2, r3)):
             assert after.rollouts.seed_offset >= before.rollouts.seed_offset + before.rollouts.trials_per_scene
 
 
@@ -240,10 +237,8 @@ def test_a_sweep_jobs_rounds_write_and_read_its_own_folders(smoke_cfg, tmp_path)
     third = str(tmp_path / "job/fill_rollouts3")
     assert rounds == {"fill_dagger": {"rollouts": {"out_dir": first}},
                       "fill_dagger2": {"rollouts": {"out_dir": second}, "earlier_rollouts": [first]},
-                      "fill_dagger3": {"rollouts": {"out_dir": third}, "earlier_rollouts": [first, second]},
-                      "fill_dagger4": {"rollouts": {"out_dir": str(tmp_path / "job/fill_rollouts4")},
-                                       "earlier_rollouts": [first, second, third]}}
-    assert set(STEPS) == set(ROUNDS) == {"aggregate_fill", "aggregate_fill2", "aggregate_fill3", "aggregate_fill4"}
+                      "fill_dagger3": {"rollouts": {"out_dir": third}, "earlier_rollouts": [first, second]}}
+    assert set(STEPS) == set(ROUNDS) == {"aggregate_fill", "aggregate_fill2", "aggregate_fill3"}
 
 
 def test_train_fill_dagger_refuses_a_network_that_is_not_a_fill_network(view_cfg):
@@ -280,12 +275,11 @@ def test_the_second_round_variant_is_ehil_fill_reckon_on_its_own_network(dagger_
         load_bundle(dagger_bundle / "bundle", methods=["ehil_fill_reckon_dagger2"])
 
 
-@pytest.mark.parametrize("name, base, n", [("ehil_fill_lead_dagger3", "ehil_fill_lead", 3),
-                                           ("ehil_fill_stream_tilt_dagger4", "ehil_fill_stream_tilt", 4)])
-def test_a_later_rounds_variant_is_its_base_method_on_its_own_network(dagger_bundle, name, base, n):
-    later, before, network = get_method(name), get_method(base), f"fill_dagger{n}"
+def test_the_third_round_variant_is_ehil_fill_lead_on_its_own_network(dagger_bundle):
+    name, network = "ehil_fill_lead_dagger3", "fill_dagger3"
+    later, before = get_method(name), get_method("ehil_fill_lead")
     assert later.networks == (*before.networks[:-1], network) and later.views == {network: "target"}
-    assert later.training_stages == (*before.training_stages, f"aggregate_fill{n}", f"train_fill_dagger{n}")
+    assert later.training_stages == (*before.training_stages, "aggregate_fill3", "train_fill_dagger3")
     assert later.controller_class is before.controller_class and later.controller_settings == before.controller_settings
     with pytest.raises(BundleError, match=network):  # a bundle without its network is refused by name
         load_bundle(dagger_bundle / "bundle", methods=[name])

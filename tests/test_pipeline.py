@@ -16,8 +16,7 @@ from ehil.config import compose
 STAGES = ("episodes", "world_failure_modes", "ingest", "ingest_target_view", "label", "train_phase", "train_state",
           "train_state_target", "train_fill", "train_action", "train_bc", "evaluate_offline", "tune_lambda", "aggregate_fill",
           "train_fill_dagger", "aggregate_fill2", "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3",
-          "aggregate_fill4", "train_fill_dagger4", "evaluate_online",
-          "export", "explain", "diagnose")
+          "evaluate_online", "export", "explain", "diagnose")
 
 
 @pytest.fixture(scope="module")
@@ -91,7 +90,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     online = yaml.safe_load((proj / "breakdowns/online.json").read_text())
     trials = pd.read_csv(proj / "data/online/trials.csv")
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
-    assert {"ehil", "bc", "ehil_fill_stream_tilt", "ehil_fill_stream_tilt_dagger4"} <= set(methods) and len(methods) == 14
+    assert methods == ["ehil", "bc", "ehil_fill_stream_tilt"]  # the paper's two and the variant that pours best
     # smoke: 1 trial per scene, seen 18 + unseen 21, every method of the bundle on the same seeds
     assert len(trials[trials.suite == "success"]) == 2 * len(methods)
     assert set(trials[trials.method == "ehil"].seed) >= set(trials[trials.method == "bc"].seed)
@@ -110,27 +109,29 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     bundle = load_bundle(proj / "bundle")
     assert bundle.manifest["lambda"] == tuning["lambda"]
     assert bundle.manifest["metrics"]["online"]["success"]["ehil"]["overall"]["trials"] == 2
-    assert "state_target.onnx" in bundle.manifest["files"] and bundle.manifest["views"]["target"]["resize"] == [72, 50]
-    assert "fill.onnx" in bundle.manifest["files"] and 0.8 < bundle.manifest["models"]["fill"]["retreat_fill"] < 1.0
+    # the bundle ships what its methods run: ehil_fill_stream_tilt reads round 3's fill network on the target's view
+    assert set(bundle.manifest["files"]) == {f"{n}.onnx" for n in ("phase", "state", "action", "bc", "fill_dagger3")}
+    assert bundle.manifest["views"]["target"]["resize"] == [72, 50]
+    assert 0.8 < bundle.manifest["models"]["fill_dagger3"]["retreat_fill"] < 1.0
     # the round of aggregation: ehil_fill_stop's rollouts on the smoke profile's scene 18, and the network trained on them
     rollouts = pd.read_parquet(proj / "data/fill_rollouts/index.parquet")
     assert set(rollouts.scene) == {18} and rollouts.trial_id.nunique() == 1 and rollouts.fill.max() > 0
     agg = yaml.safe_load((proj / "metrics/aggregate_fill.json").read_text())
     assert agg["frames"] == len(rollouts) and agg["rollouts"]["trials"] == 1
-    dagger = bundle.manifest["models"]["fill_dagger"]
-    assert "fill_dagger.onnx" in bundle.manifest["files"] and dagger["retreat_fill"] == bundle.manifest["models"]["fill"]["retreat_fill"]
+    from ehil.models import io
+
+    fill, dagger = io.load(proj / "models/fill/model.pt")[1], io.load(proj / "models/fill_dagger/model.pt")[1]
+    assert dagger["initialised_from"] == "fill" and dagger["aggregated"]["rounds"] == 1
+    assert dagger["aggregated"]["frames"] == len(rollouts) and dagger["retreat_fill"] == fill["retreat_fill"]
     # the second round: ehil_fill_reckon's rollouts on round 1's network, and a network trained on both rounds
     round2 = pd.read_parquet(proj / "data/fill_rollouts2/index.parquet")
     assert set(round2.scene) == {18} and set(round2.trial_id.str.split("_").str[1]) == {"round2"}
     assert not set(round2.seed) & set(rollouts.seed)
     agg2 = yaml.safe_load((proj / "metrics/aggregate_fill2.json").read_text())
     assert agg2["frames"] == len(round2) and agg2["rollouts"]["trials"] == 1
-    from ehil.models import io
-
     doc = io.load(proj / "models/fill_dagger2/model.pt")[1]
     assert doc["initialised_from"] == "fill_dagger" and doc["aggregated"]["rounds"] == 2
     assert doc["aggregated"]["frames"] == len(rollouts) + len(round2)
-    assert "fill_dagger2.onnx" in bundle.manifest["files"]
     # the third round: ehil_fill_lead's rollout on round 2's network, with ice added (the smoke profile's situation)
     round3 = pd.read_parquet(proj / "data/fill_rollouts3/index.parquet")
     records3 = pd.read_csv(proj / "data/fill_rollouts3/rollouts.csv")
@@ -139,15 +140,6 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert doc3["initialised_from"] == "fill_dagger2" and doc3["aggregated"]["rounds"] == 3
     assert doc3["aggregated"]["frames"] == len(rollouts) + len(round2) + len(round3)
     assert "fill_dagger3.onnx" in bundle.manifest["files"]
-    # the fourth: ehil_fill_stream_tilt's rollout on round 3's network into a target not empty at the start
-    round4 = pd.read_parquet(proj / "data/fill_rollouts4/index.parquet")
-    records4 = pd.read_csv(proj / "data/fill_rollouts4/rollouts.csv")
-    assert set(records4.case) == {"round4_initial"} and records4.initial_fill_ml.gt(0).all()
-    assert set(records4.method) == {"ehil_fill_stream_tilt"} and not set(round4.seed) & set(round3.seed)
-    doc4 = io.load(proj / "models/fill_dagger4/model.pt")[1]
-    assert doc4["initialised_from"] == "fill_dagger3" and doc4["aggregated"]["rounds"] == 4
-    assert doc4["aggregated"]["frames"] == len(rollouts) + len(round2) + len(round3) + len(round4)
-    assert "fill_dagger4.onnx" in bundle.manifest["files"]
     assert yaml.safe_load((proj / "metrics/export.json").read_text())["matches_evaluated_bundle"] is True
 
 
@@ -252,7 +244,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     # one child run per method, its figures named as a sweep job's: they chart side by side
     per_method = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{online.info.run_id}'")
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
-    assert sorted(r.data.tags["method"] for r in per_method) == sorted(methods) and len(methods) == 14
+    assert sorted(r.data.tags["method"] for r in per_method) == sorted(methods) and len(methods) == 3
     for r in per_method:
         m = r.data.tags["method"]
         assert r.data.metrics["success.overall.rate"] == online.data.metrics[f"success.{m}.overall.rate"]

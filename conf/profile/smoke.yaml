@@ -36,7 +36,6 @@ train:
     fill_dagger: 1
     fill_dagger2: 1
     fill_dagger3: 1
-    fill_dagger4: 1
   fill_dagger:
     rollouts:
       scenes: [18]
@@ -50,11 +49,6 @@ train:
       scenes: [18]
       trials_per_scene: 1
       situations: [ice]  # one rollout, in one of Table IV's situations
-  fill_dagger4:
-    rollouts:
-      scenes: [18]
-      trials_per_scene: 1
-      situations: [initial]  # and one into a target not empty at the start
 deploy:
   tune:
     grid: [0.0, 0.2, 0.4]

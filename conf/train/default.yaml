@@ -22,7 +22,6 @@ epochs:
   fill_dagger: 2  # the fill network again after a round of aggregation (method ehil_fill_dagger), from fill's weights
   fill_dagger2: 2  # and after a second round (method ehil_fill_reckon_dagger2), from fill_dagger's, as many as round 1
   fill_dagger3: 2  # and after a third (method ehil_fill_lead_dagger3), from fill_dagger2's, as many again
-  fill_dagger4: 2  # and after a fourth (method ehil_fill_stream_tilt_dagger4), from fill_dagger3's, as many again
 bc_horizon_s: 0.4  # BC's target: the tilt this far ahead (the tilt now is visible; the next pose is the action)
 action_phases: [1, 2]  # F3 acts in pouring and slowing down (Algorithm 2); approach/leave use fixed velocities
 fill:  # stage train_fill: the fill network of method ehil_fill_stop (V / V_all from the target's view)
@@ -79,19 +78,3 @@ fill_dagger3:  # stages aggregate_fill3 and train_fill_dagger3: a third round (m
     # seed): an empty target; one not empty at the start (in state 2..N-3); drink, or ice, added at state
     # 2..4 lifting the level one or two states. Rounds 1 and 2 poured into empty targets alone.
     situations: [empty, initial, drink, ice]
-fill_dagger4:  # stages aggregate_fill4 and train_fill_dagger4: a fourth round (method ehil_fill_stream_tilt_dagger4)
-  init_from: fill_dagger3  # it starts as round 3's network ...
-  lr: 1.0e-4  # ... at the earlier rounds' rate, on the demonstrations and every round's frames
-  earlier_rollouts:
-    - ${train.fill_dagger.rollouts.out_dir}
-    - ${train.fill_dagger2.rollouts.out_dir}
-    - ${train.fill_dagger3.rollouts.out_dir}
-  rollouts:  # stage aggregate_fill4: ehil_fill_stream_tilt on round 3's network, in round 3's situations
-    out_dir: data/fill_rollouts4
-    method: ehil_fill_stream_tilt
-    scenes: ${data.label.train_scenes}
-    trials_per_scene: 4
-    seed_offset: 800  # world seeds seed + 100 scene + 800 + i: no earlier round's (500-503, 600-603, 700-703) nor a suite's
-    keep_stride: 4
-    keep_above: 0.8
-    situations: ${train.fill_dagger3.rollouts.situations}

@@ -565,8 +565,8 @@ class EhilFillStreamTilt(EhilFillTiltBack):
     0.4 s (Table IV's C3, a bowl a third full at the start: 7 ml more after a stop at 0.91). Into a
     target half full at the start (C1) F3 asks to tilt back, and M(.) made that the state's slowest
     tilt on: the cup crept from 0.28 to 0.58 rad in 20 s, pouring a tenth of a demonstration's
-    rate, until the stall stop ended it at 0.71-0.80 full. The networks, the other rules and their settings are
-    ehil_fill_tilt_back's."""
+    rate, until the stall stop ended it at 0.71-0.80 full. The networks, the other rules and their
+    settings are ehil_fill_tilt_back's."""
 
     name = "ehil_fill_stream_tilt"
     controller_settings = {
@@ -583,23 +583,6 @@ class EhilFillStreamTilt(EhilFillTiltBack):
         "thin_below": 0.787,
     }
 
-
-
-class EhilFillStreamTiltDagger4(EhilFillStreamTilt):
-    """``ehil_fill_stream_tilt`` with its fill network after a fourth round of data aggregation:
-    stage aggregate_fill4 runs ehil_fill_stream_tilt on round 3's network in the training scenes,
-    in round 3's situations, and stage train_fill_dagger4 trains round 3's network on those, the
-    earlier rounds' and the demonstrations. DAgger's next round (issue 12: rate against rounds):
-    the controller now deployed pours and stops otherwise than ehil_fill_lead did, so it visits
-    other states; in scene 19's bowl, a third full at the start (Table IV's C3), round 3's network
-    read the level 3.2 points low at 0.90-0.95 full and 8.8 above. The rules and their settings
-    are ehil_fill_stream_tilt's."""
-
-    name = "ehil_fill_stream_tilt_dagger4"
-    fill_network = "fill_dagger4"
-    networks = (*Ehil.networks, "fill_dagger4")
-    training_stages = (*EhilFillLeadDagger3.training_stages, "aggregate_fill4", "train_fill_dagger4")
-    views = {"fill_dagger4": "target"}
 
 METHODS: dict[str, Method] = {}
 
@@ -625,7 +608,6 @@ register(EhilFillLead())
 register(EhilFillLeadDagger3())
 register(EhilFillTiltBack())
 register(EhilFillStreamTilt())
-register(EhilFillStreamTiltDagger4())
 
 
 def networks_of(methods) -> list[str]:

@@ -75,12 +75,11 @@ def run_key(cfg, stage: str, data_hash: str) -> str:
 
 
 # The trainings that read the target's view.
-VIEW_STAGES = ("train_state_target", "train_fill", "train_fill_dagger", "train_fill_dagger2", "train_fill_dagger3",
-               "train_fill_dagger4")
+VIEW_STAGES = ("train_state_target", "train_fill", "train_fill_dagger", "train_fill_dagger2", "train_fill_dagger3")
 # train.<key> -> the trainings that read it (the fill network's round of aggregation starts from it)
-OWN_SETTINGS = {"fill": ("train_fill", "train_fill_dagger", "train_fill_dagger2", "train_fill_dagger3", "train_fill_dagger4"),
+OWN_SETTINGS = {"fill": ("train_fill", "train_fill_dagger", "train_fill_dagger2", "train_fill_dagger3"),
                 "fill_dagger": ("train_fill_dagger",), "fill_dagger2": ("train_fill_dagger2",),
-                "fill_dagger3": ("train_fill_dagger3",), "fill_dagger4": ("train_fill_dagger4",)}
+                "fill_dagger3": ("train_fill_dagger3",)}
 
 
 def bc_horizon_frames(cfg) -> int:
@@ -318,15 +317,6 @@ def train_fill_dagger3(cfg, data_hash: str = "", run_id: str | None = None, fast
     return _train_fill_round(cfg, "fill_dagger3", data_hash, run_id, fast_dev_run)
 
 
-@seeded
-def train_fill_dagger4(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
-    """The fill network after a fourth round (method ehil_fill_stream_tilt_dagger4): round 3's
-    network trained on the demonstrations' frames and on all four rounds' frames, the fourth
-    round's being the states ehil_fill_stream_tilt visited on round 3's network, in round 3's
-    situations (stage aggregate_fill4)."""
-    return _train_fill_round(cfg, "fill_dagger4", data_hash, run_id, fast_dev_run)
-
-
 def action_features(cfg, state_net, split: str, stride: int):
     """(features, omega) for one split: frames of the action phases, through the frozen f(.)."""
     dm = datamodule(cfg, "omega", phases=list(cfg.train.action_phases), augment=False)
@@ -368,5 +358,4 @@ def train_bc(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: 
 
 STAGES = {"train_phase": train_phase, "train_state": train_state, "train_action": train_action, "train_bc": train_bc,
           "train_state_target": train_state_target, "train_fill": train_fill, "train_fill_dagger": train_fill_dagger,
-          "train_fill_dagger2": train_fill_dagger2, "train_fill_dagger3": train_fill_dagger3,
-          "train_fill_dagger4": train_fill_dagger4}
+          "train_fill_dagger2": train_fill_dagger2, "train_fill_dagger3": train_fill_dagger3}
