@@ -323,7 +323,6 @@ stages:
       - ${data.target_view.out_dir}
     params:
       - train.frame_stride  # train accuracy is over the frames trained on
-      - deploy.methods  # the bundle's methods: Table III for each
       - data.target_view.out_dir
     outs:
       - breakdowns/offline.json:  # the whole document; metrics/offline.json holds its headline

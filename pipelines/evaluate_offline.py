@@ -1,12 +1,14 @@
 """DVC stage `evaluate_offline`: the paper's Table III (F1/F2 accuracy, F3/BC MSE) on the
-episode-held-out test split, per-scene breakdown and confusion matrices."""
+episode-held-out test split, per-scene breakdown and confusion matrices, for every network the
+pipeline trains (every registered method's), whichever of them the bundle ships: its outputs do
+not change with deploy.methods, and `dvc exp run -S deploy=ablation` does not rerun it."""
 
 import json
 from pathlib import Path
 
 from ehil.config import load_params, paths
 from ehil.evaluation.offline import evaluate_offline
-from ehil.policy.methods import networks_of, view_datasets
+from ehil.policy.methods import METHODS, networks_of, view_datasets
 from ehil.tracking import digest_files, publish
 from ehil.vocabulary import model_path
 
@@ -18,7 +20,7 @@ def main() -> None:
     cfg = load_params()
     p = paths(cfg)
     plots = Path("plots")
-    methods = list(cfg.deploy.methods)  # the bundle's
+    methods = list(METHODS)  # the registry: every network the pipeline trains
     metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], plots, methods, int(cfg.train.frame_stride),
                                views=view_datasets(cfg, methods))
     scalars = {f"{split}_{k}": v for split, row in metrics["table3"].items() for k, v in row.items()}
