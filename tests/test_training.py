@@ -137,3 +137,40 @@ def test_the_fill_networks_channel_order_augmentation_permutes_colours_and_leave
     # train_fill and train_fill_dagger read it on top of every training's augmentation; the others do not.
     assert stages.fill_augment(train_cfg)["permute_channels"] == train_cfg.train.fill.augment.permute_channels
     assert "permute_channels" not in train_cfg.train.augment
+
+
+def test_a_restored_training_keeps_every_epochs_curves(train_cfg, tmp_path):
+    from ehil.training.cli import curve_series
+
+    cfg = OmegaConf.merge(train_cfg, {"train": {"out_dir": str(tmp_path / "models"),
+                                                "checkpoints_dir": str(tmp_path / "ckpt"), "epochs": {"phase": 2}}})
+    _, first, _ = stages.train_phase(cfg)
+    history, restored = stages.epoch_history(first)
+    assert restored == 0 and [h["epoch"] for h in history] == [0, 1]
+    # each epoch's entry holds that epoch's figures: the last one's are what the training ended with
+    assert history[-1]["metrics"]["train_loss"] == pytest.approx(float(first.callback_metrics["train_loss"]))
+    assert history[0]["metrics"]["val_loss"] != history[1]["metrics"]["val_loss"]
+    _, again, _ = stages.train_phase(cfg)  # its finished checkpoint: no epoch runs in this process
+    history2, restored2 = stages.epoch_history(again)
+    assert restored2 == 2 and history2 == history
+    series = curve_series(history2)  # the curves: both epochs, not the one point this process validated
+    assert {"train_loss", "train_acc", "val_loss", "val_acc"} <= set(series)
+    assert all(xs == [1, 2] for xs, _ in series.values())
+    assert series["val_loss"][1][-1] == pytest.approx(float(again.callback_metrics["val_loss"]))
+
+
+def test_the_epochs_a_checkpoint_restored_are_logged_to_the_new_run(tmp_path):
+    import mlflow
+
+    from ehil.training.cli import log_history
+
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path / 'mlflow.db'}")
+    history = [{"epoch": e, "step": 9 + 10 * e, "metrics": {"train_loss": 1.0 / (e + 1), "val_loss": 2.0 / (e + 1),
+                                                           "lr-Adam": 0.1}} for e in range(3)]
+    with mlflow.start_run() as run:
+        log_history(run.info.run_id, history)
+    client = mlflow.MlflowClient()
+    got = sorted((m.step, m.value) for m in client.get_metric_history(run.info.run_id, "val_loss"))
+    assert got == [(9, 2.0), (19, 1.0), (29, pytest.approx(2.0 / 3))]
+    assert sorted(m.value for m in client.get_metric_history(run.info.run_id, "epoch")) == [0.0, 1.0, 2.0]
+    assert "lr-Adam" not in client.get_run(run.info.run_id).data.metrics  # only what the curves draw

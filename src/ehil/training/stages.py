@@ -99,24 +99,35 @@ def datamodule(cfg, target: str, phases=None, augment: bool = True, dataset=None
 class ResumeExactly(L.Callback):
     """What a checkpoint needs besides Lightning's own state for a resumed training to equal an
     uninterrupted one: the random states (torch's, which the augmentation draws from; numpy's;
-    Python's) and the shuffling generator's, as they were when the checkpoint was written; and
-    the epoch's metrics, so that a finished training run again still reports them. Stored as
-    tensors and plain numbers (checkpoints load with weights_only)."""
+    Python's) and the shuffling generator's, as they were when the checkpoint was written; the
+    epoch's metrics, so that a finished training run again still reports them; and every epoch's
+    metrics so far (``history``), so that a resumed or restored training's curves and MLflow run
+    show the whole training, not only the epochs this process ran. Stored as tensors and plain
+    numbers (checkpoints load with weights_only)."""
 
     KEY = "ehil_resume"
 
     def __init__(self, generator: torch.Generator):
         self.generator = generator
         self.restored_metrics: dict[str, float] = {}
+        # One entry per epoch: {"epoch": 0-based, "step": the global step Lightning logs its end at,
+        # "metrics": {name: value}}. The first ``restored_epochs`` came from the checkpoint.
+        self.history: list[dict] = []
+        self.restored_epochs = 0
 
     def on_save_checkpoint(self, trainer, pl_module, checkpoint) -> None:
         mt = np.random.get_state()
+        metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+        epoch = int(trainer.current_epoch)  # a save at an epoch's end: the top-k file and last.ckpt both
+        self.history = [h for h in self.history if h["epoch"] != epoch] + [
+            {"epoch": epoch, "step": max(int(trainer.global_step) - 1, 0), "metrics": metrics}]
         checkpoint[self.KEY] = {
             "torch": torch.get_rng_state(), "shuffle": self.generator.get_state(),
             "numpy": {"keys": torch.from_numpy(mt[1].astype(np.int64)), "pos": int(mt[2]), "has_gauss": int(mt[3]),
                       "cached_gaussian": float(mt[4])},
             "python": [list(random.getstate()[1]), random.getstate()[0]],
-            "metrics": {k: float(v) for k, v in trainer.callback_metrics.items()},
+            "metrics": metrics,
+            "history": [dict(h, metrics=dict(h["metrics"])) for h in self.history],
         }
 
     def on_load_checkpoint(self, trainer, pl_module, checkpoint) -> None:
@@ -131,6 +142,18 @@ class ResumeExactly(L.Callback):
                              n["cached_gaussian"]))
         random.setstate((state["python"][1], tuple(state["python"][0]), None))
         self.restored_metrics = dict(state["metrics"])
+        # A checkpoint written before the history was kept has none: its curves show this run's epochs.
+        self.history = [dict(h, metrics=dict(h["metrics"])) for h in state.get("history", [])]
+        self.restored_epochs = len(self.history)
+
+
+def epoch_history(trainer) -> tuple[list[dict], int]:
+    """A fitted trainer's per-epoch metrics (``ResumeExactly.history``) and how many of those epochs
+    a checkpoint restored; ([], 0) for a trainer without checkpoints (``fast_dev_run``)."""
+    for callback in trainer.callbacks:
+        if isinstance(callback, ResumeExactly):
+            return callback.history, callback.restored_epochs
+    return [], 0
 
 
 def fit(cfg, stage: str, module: L.LightningModule, data, epochs: int, data_hash: str, run_id: str | None,
