@@ -248,9 +248,9 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     for r in per_method:
         m = r.data.tags["method"]
         assert r.data.metrics["success.overall.rate"] == online.data.metrics[f"success.{m}.overall.rate"]
-    reckon = next(r for r in per_method if r.data.tags["method"] == "ehil_fill_reckon")
-    assert reckon.data.params["method.controller.reckon_frames"] == "25"  # how the variant differs, in the compare view
-    assert reckon.data.params["method.controller.stall_frames"] == "12"
+    variant = next(r for r in per_method if r.data.tags["method"] == "ehil_fill_stream_tilt")
+    assert variant.data.params["method.controller.reckon_frames"] == "25"  # how the variant differs, in the compare view
+    assert variant.data.params["method.controller.onset_omega"] == "-0.0515"
     assert {"trials.csv", "online_success.png", "videos"} <= {a.path for a in client.list_artifacts(online.info.run_id)}
     export = runs["export"]
     assert "manifest.json" in {a.path for a in client.list_artifacts(export.info.run_id, "bundle")} | {
@@ -263,7 +263,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     mlflow.set_tracking_uri(env["MLFLOW_TRACKING_URI"])
     logged = {m.name: m for m in mlflow.search_logged_models(experiment_ids=[exp.experiment_id], output_format="list",
                                                              filter_string=f"source_run_id = '{export.info.run_id}'")}
-    assert {"phase", "state", "action", "bc", "state_target", "fill", "fill_dagger"} <= set(logged)
+    assert {"phase", "state", "action", "bc", "fill_dagger3"} <= set(logged) and "fill" not in logged  # the bundle's
     state = mlflow.pyfunc.load_model(logged["state"].model_uri)
     assert [i.name for i in state.metadata.signature.inputs] == ["x"]
     import numpy as np
@@ -378,8 +378,9 @@ def test_metrics_hold_the_headline_and_breakdowns_the_rest(repro):
     assert shown.returncode == 0, shown.stderr
     flat = {f"{f}:{k}": v for f, d in json.loads(shown.stdout)[""]["data"].items() for k, v in _leaves(d["data"])}
     methods = len(json.loads((proj / "metrics/online.json").read_text())["success"])
-    # The headline is about 76 columns and 18 per method (7 methods: 204, 14: 332); every leaf, ~1,500.
-    assert len(flat) < 80 + 20 * methods, f"{len(flat)} metrics columns for {methods} methods"
+    # The headline is about 146 columns whatever the bundle (Table III of every trained network, each training's
+    # figures) and 16 per method (3 methods: 194; 14 methods with a fourth round: 332); every leaf, ~1,500.
+    assert len(flat) < 160 + 20 * methods, f"{len(flat)} metrics columns for {methods} methods"
     breakdowns = {"per_scene", "per_scene_test", "per_scene_lambda", "ehil_per_scene", "ehil_per_shape", "grid",
                   "perturbations", "bundle_files_sha256", "files", "failures", "spilled_by_cause_ml"}
     assert not [k for k in flat if breakdowns & set(k.replace(":", ".").split("."))]

@@ -164,12 +164,11 @@ def test_the_epochs_a_checkpoint_restored_are_logged_to_the_new_run(tmp_path):
 
     from ehil.training.cli import log_history
 
-    mlflow.set_tracking_uri(f"sqlite:///{tmp_path / 'mlflow.db'}")
+    client = mlflow.MlflowClient(tracking_uri=f"sqlite:///{tmp_path / 'mlflow.db'}")
+    run = client.create_run(client.create_experiment("curves"))
     history = [{"epoch": e, "step": 9 + 10 * e, "metrics": {"train_loss": 1.0 / (e + 1), "val_loss": 2.0 / (e + 1),
                                                            "lr-Adam": 0.1}} for e in range(3)]
-    with mlflow.start_run() as run:
-        log_history(run.info.run_id, history)
-    client = mlflow.MlflowClient()
+    log_history(run.info.run_id, history, client)
     got = sorted((m.step, m.value) for m in client.get_metric_history(run.info.run_id, "val_loss"))
     assert got == [(9, 2.0), (19, 1.0), (29, pytest.approx(2.0 / 3))]
     assert sorted(m.value for m in client.get_metric_history(run.info.run_id, "epoch")) == [0.0, 1.0, 2.0]

@@ -27,19 +27,21 @@ def curve_series(history: list[dict]) -> dict[str, tuple[list[int], list[float]]
     return series
 
 
-def log_history(run_id: str, history: list[dict]) -> None:
+def log_history(run_id: str, history: list[dict], client=None) -> None:
     """Log epochs trained before this process (a resumed or restored training) to its MLflow run,
-    at the steps Lightning logs an epoch's end at, so the run's charts show the whole training."""
+    at the steps Lightning logs an epoch's end at, so the run's charts show the whole training
+    (``client``: an MlflowClient; by default, the tracking URI's)."""
     import time
 
     import mlflow
     from mlflow.entities import Metric
 
+    client = client or mlflow.MlflowClient()
     now = int(time.time() * 1000)
     rows = [Metric(k, float(v), now, int(h["step"])) for h in history for k, v in h["metrics"].items()
             if k.startswith(CURVES)] + [Metric("epoch", float(h["epoch"]), now, int(h["step"])) for h in history]
     for i in range(0, len(rows), 1000):  # MLflow's batch limit
-        mlflow.MlflowClient().log_batch(run_id, metrics=rows[i:i + 1000])
+        client.log_batch(run_id, metrics=rows[i:i + 1000])
 
 
 def plot_curves(run_id: str, out: Path, history: list[dict] | None = None) -> Path | None:
