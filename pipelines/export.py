@@ -67,6 +67,17 @@ def register(report: dict, bundle, name: str):
     return inside
 
 
+def shipped_table3(offline: dict, methods) -> dict:
+    """Table III's figures of the bundle's networks only (evaluate_offline evaluates every trained one)."""
+    keys = offline.get("table3_keys", {})
+    missing = [m for m in methods if m not in keys]
+    if missing:
+        raise ValueError(f"breakdowns/offline.json: field 'table3_keys' has no {missing} (deploy.methods): run "
+                         f"evaluate_offline again (dvc repro evaluate_offline)")
+    shipped = {k for m in methods for k in keys[m]}
+    return {split: {k: v for k, v in row.items() if k in shipped} for split, row in offline["table3"].items()}
+
+
 def main() -> None:
     cfg = load_params(overrides=sys.argv[1:])
     p, dep = paths(cfg), cfg.deploy
@@ -79,10 +90,10 @@ def main() -> None:
         shutil.rmtree(out)
     online_summary = {k: online[k] for k in ("success", "adaptability", "manipulability", "lambda_ablation", "trials")
                       if k in online}
+    methods = list(dep.methods)
     extra = {"git_commit": git_commit(), "data_hash": data_hash(cfg), "profile": str(cfg.profile),
              "lambda_tuning": {k: tuning[k] for k in ("lambda", "episodes", "per_scene_helps")},
-             "metrics": {"offline": offline["table3"], "online": online_summary}}
-    methods = list(dep.methods)
+             "metrics": {"offline": shipped_table3(offline, methods), "online": online_summary}}
     write_bundle(out, p["models"], limits, read_tuned_lambda(p["models"]), cfg.data.ingest.resolution,
                  int(cfg.data.ingest.fps), extra, methods=methods)
     bundle = load_bundle(out)  # refuse to ship what does not load

@@ -113,6 +113,13 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert set(bundle.manifest["files"]) == {f"{n}.onnx" for n in ("phase", "state", "action", "bc", "fill_dagger3")}
     assert bundle.manifest["views"]["target"]["resize"] == [72, 50]
     assert 0.8 < bundle.manifest["models"]["fill_dagger3"]["retreat_fill"] < 1.0
+    # Table III of every trained network in breakdowns/offline.json, of the bundle's own in its manifest
+    offline = yaml.safe_load((proj / "breakdowns/offline.json").read_text())
+    assert {"fill_mae", "hierarchy2_target_view_accuracy", "fill_dagger3_mae"} <= set(offline["table3"]["test"])
+    shipped = bundle.manifest["metrics"]["offline"]["test"]
+    assert {"hierarchy1_accuracy", "hierarchy2_accuracy", "hierarchy3_mse", "bc_mse", "fill_dagger3_mae"} <= set(shipped)
+    assert not {"fill_mae", "fill_dagger_mae", "hierarchy2_target_view_accuracy"} & set(shipped)
+    assert shipped["hierarchy2_accuracy"] == offline["table3"]["test"]["hierarchy2_accuracy"]
     # the round of aggregation: ehil_fill_stop's rollouts on the smoke profile's scene 18, and the network trained on them
     rollouts = pd.read_parquet(proj / "data/fill_rollouts/index.parquet")
     assert set(rollouts.scene) == {18} and rollouts.trial_id.nunique() == 1 and rollouts.fill.max() > 0

@@ -63,8 +63,12 @@ def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("e
             labels[column] = values
 
     metrics: dict = {"frames": {s: int((labels.split == s).sum()) for s in ("train", "test")}}
-    metrics["table3"] = {split: {k: v for m in methods for k, v in m.table3(labels[labels.split == split], nets[m.name]).items()}
-                         for split in ("train", "test")}
+    rows = {split: {m.name: m.table3(labels[labels.split == split], nets[m.name]) for m in methods}
+            for split in ("train", "test")}
+    metrics["table3"] = {split: {k: v for row in by_method.values() for k, v in row.items()}
+                         for split, by_method in rows.items()}
+    # Which of Table III's figures are each method's networks' (a bundle's manifest carries its own methods').
+    metrics["table3_keys"] = {name: sorted(row) for name, row in rows["test"].items()}
     test = labels[labels.split == "test"]
 
     def scene_row(g):
