@@ -295,3 +295,16 @@ def test_a_bundle_with_a_bad_fill_dagger_stop_is_refused_by_field(dagger_bundle,
     with pytest.raises(BundleError, match=r"models\.fill_dagger\.retreat_fill' is 2\.0"):
         load_bundle(b, methods=["ehil_fill_dagger"])
     load_bundle(b, methods=["ehil_fill_stop"])  # ehil_fill_stop's own network and fields are untouched
+
+
+def test_offline_evaluation_runs_each_network_once_however_many_variants_share_it():
+    from ehil.evaluation.offline import distinct_predictions
+    from ehil.policy.methods import METHODS, networks_of
+
+    kept = [m.name for m in distinct_predictions(list(METHODS))]
+    # The first method of each fill network, in the registry's order; its later variants predict the same column.
+    assert kept == ["ehil", "bc", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_reckon_dagger2",
+                    "ehil_fill_lead_dagger3"]
+    # Every network is still run: the kept methods' networks are all the registry's.
+    assert networks_of(kept) == networks_of(list(METHODS))
+    assert [m.name for m in distinct_predictions(["ehil_fill_stream_tilt", "ehil"])] == ["ehil_fill_stream_tilt", "ehil"]
