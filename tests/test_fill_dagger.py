@@ -17,8 +17,9 @@ from omegaconf import OmegaConf
 from ehil.deploy.bundle import BundleError, load_bundle, manifest_digest
 from ehil.deploy.runtime import Runtime
 from ehil.evaluation.aggregate import ROUNDS, collect, kept_frames, plan_rollouts, summarise
+from ehil.evaluation.offline import distinct_predictions
 from ehil.evaluation.online import plan_trials
-from ehil.policy.methods import get_method
+from ehil.policy.methods import METHODS, get_method, networks_of
 from ehil.sim.world import PouringWorld
 from ehil.vocabulary import crop_view
 
@@ -298,9 +299,6 @@ def test_a_bundle_with_a_bad_fill_dagger_stop_is_refused_by_field(dagger_bundle,
 
 
 def test_offline_evaluation_runs_each_network_once_however_many_variants_share_it():
-    from ehil.evaluation.offline import distinct_predictions
-    from ehil.policy.methods import METHODS, networks_of
-
     kept = [m.name for m in distinct_predictions(list(METHODS))]
     # The first method of each fill network, in the registry's order; its later variants predict the same column.
     assert kept == ["ehil", "bc", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_reckon_dagger2",

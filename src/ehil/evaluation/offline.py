@@ -78,8 +78,8 @@ def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("e
     trained = (labels.split == "train") & on_stride(labels.frame, train_stride)
     labels = labels[trained | (labels.split == "test")].reset_index(drop=True)
     samples = labels["sample"].to_numpy()
-    # One pass of each network over the frames (13 registered methods, 8 networks that read frames:
-    # 14 passes before, 8 now; the stage took 6:16 before and 3:39 after, the same outputs byte for byte).
+    # One pass of each network over the frames: the 13 registered methods run 8 networks that read
+    # frames, and ran 14 passes over them when each method predicted its own columns.
     for m in distinct_predictions(methods):
         for column, values in m.predict_offline(nets[m.name], frames, samples).items():
             labels[column] = values
