@@ -8,6 +8,7 @@ stages:
     deps:
       - pipelines/episodes.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -33,6 +34,7 @@ stages:
     deps:
       - pipelines/world_failure_modes.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -60,6 +62,7 @@ stages:
     deps:
       - pipelines/ingest.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -79,6 +82,7 @@ stages:
     deps:
       - pipelines/ingest.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -99,6 +103,7 @@ stages:
     deps:
       - pipelines/label.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -134,6 +139,7 @@ stages:
     deps: &train_deps
       - pipelines/train_phase.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -163,6 +169,7 @@ stages:
     deps:
       - pipelines/train_state.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -187,6 +194,7 @@ stages:
     deps:
       - pipelines/train_state_target.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -219,6 +227,7 @@ stages:
     deps:
       - pipelines/train_fill.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -251,6 +260,7 @@ stages:
     deps:
       - pipelines/train_action.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -275,6 +285,7 @@ stages:
     deps:
       - pipelines/train_bc.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -298,6 +309,7 @@ stages:
     deps:
       - pipelines/evaluate_offline.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -357,6 +369,7 @@ stages:
     deps:
       - pipelines/tune_lambda.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -393,6 +406,7 @@ stages:
     deps:
       - pipelines/aggregate_fill.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -444,6 +458,7 @@ stages:
     deps:
       - pipelines/train_fill_dagger.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -477,6 +492,7 @@ stages:
     deps:
       - pipelines/aggregate_fill.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -529,6 +545,7 @@ stages:
     deps:
       - pipelines/train_fill_dagger2.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -563,6 +580,7 @@ stages:
     deps:
       - pipelines/aggregate_fill.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -615,6 +633,7 @@ stages:
     deps:
       - pipelines/train_fill_dagger3.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -650,6 +669,7 @@ stages:
     deps:
       - pipelines/evaluate_online.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -712,6 +732,7 @@ stages:
     deps:
       - pipelines/export.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -759,6 +780,7 @@ stages:
     deps:
       - pipelines/explain.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -803,6 +825,7 @@ stages:
     deps:
       - pipelines/diagnose.py
       - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary

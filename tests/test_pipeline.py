@@ -297,6 +297,10 @@ def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
     assert "test_hierarchy2_accuracy" in ehil.data.metrics and "success.overall.rate" in ehil.data.metrics
     bc = next(r for r in jobs if r.data.tags["method"] == "bc")
     assert "success.seen.rate" in bc.data.metrics and "success.per_scene.18.rate" in bc.data.metrics
+    # Table IV's suite for the method with a logical graph alone: each case and all of them
+    assert {"adaptability.C2.rate", "adaptability.C5.rate"} <= set(ehil.data.metrics)
+    assert ehil.data.metrics["adaptability.overall.trials"] == 2
+    assert not any(k.startswith("adaptability.") for k in bc.data.metrics)
     for job in (ehil, bc):
         assert {"trials.csv", "metrics.json", "config.yaml"} <= {a.path for a in client.list_artifacts(job.info.run_id)}
     assert ehil.data.params["train.out_dir"] == bc.data.params["train.out_dir"] == "models"

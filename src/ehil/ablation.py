@@ -1,6 +1,7 @@
 """One ablation job for a composed config (Hydra multirun: EHIL vs BC, seeds, variants): train
 the method, evaluate it offline, tune lambda for its networks as stage tune_lambda does, then
-closed loop on the success suite (seen and unseen scenes) of ``evaluate``.
+closed loop on the success suite (seen and unseen scenes) of ``evaluate`` and, for a method with
+a logical graph, on its adaptability suite (Table IV) too.
 
     python pipelines/experiment.py method=bc
     python pipelines/experiment.py -m method=ehil,bc seed=0,1,2        # six jobs, one MLflow parent
@@ -23,18 +24,28 @@ from ehil.config import paths
 from ehil.evaluation.aggregate import ROUNDS, aggregate_round
 from ehil.evaluation.lambda_tuning import tune_and_write
 from ehil.evaluation.offline import evaluate_offline
-from ehil.evaluation.online import evaluate_models, method_figures, plan_trials, summarise
+from ehil.evaluation.online import evaluate_models, method_figures, plan_trials, rate, summarise
 from ehil.policy.methods import get_method, view_datasets
 from ehil.tracking import child_run, data_hash, numbers, stage_run
 from ehil.training.stages import STAGES, stage_dataset
 
+# The suites a job runs: the success suite, and Table IV's (plan_trials gives it to a method with B(.) alone),
+# which a seed's networks can pass or fail apart from the success suite (issue 12's per-case bars).
+JOB_SUITES = ("success", "adaptability")
+
 
 def closed_loop(cfg: DictConfig, method, p: dict, out_dir: Path) -> dict:
-    """The method's closed-loop success in the world, through an exported bundle."""
-    trials = plan_trials(cfg.evaluate, int(cfg.data.label.n_states), suites=("success",), methods=(method.name,))
+    """The method's closed-loop success in the world, through an exported bundle: the success suite
+    and, for a method with a logical graph, the adaptability suite, with the latter's rate over all
+    its cases (``adaptability.overall``) beside each case's."""
+    trials = plan_trials(cfg.evaluate, int(cfg.data.label.n_states), suites=JOB_SUITES, methods=(method.name,))
     records, _, _ = evaluate_models(cfg, p["models"], p["labels"], trials, methods=(method.name,))
     records.to_csv(out_dir / "trials.csv", index=False)
-    return summarise(records)
+    summary = summarise(records)
+    adapt = records[records.suite == "adaptability"]
+    if len(adapt):
+        summary["adaptability"][method.name]["overall"] = rate(adapt)
+    return summary
 
 
 def aggregate(cfg: DictConfig, p: dict, network: str) -> None:

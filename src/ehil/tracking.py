@@ -261,9 +261,30 @@ def _dvc_parent_run(mlflow, exp_id: str, profile: str = "") -> str | None:
     name = "dvc " + " ".join(a for a in after if not a.startswith("/"))[:80]  # `dvc repro`, `dvc exp run -S ...`
     run = client.create_run(exp_id, start_time=_process_start_ms(proc), run_name=name.strip(),
                             tags={"ehil.repro_key": key, "ehil.kind": "dvc-repro", "git.commit": git_commit(),
-                                  "profile": profile, "dvc.command": cmd[:250]})
+                                  "profile": profile, "dvc.command": cmd[:250], **machine_tags()})
     client.log_param(run.info.run_id, "profile", profile)
     return run.info.run_id
+
+
+# The libraries whose kernels make the numbers (constraints.txt pins their versions).
+NUMERIC_LIBRARIES = ("numpy", "opencv-python-headless", "torch", "onnxruntime", "av", "lightning")
+
+
+def machine_tags() -> dict:
+    """What besides the code and the data makes a run's low bits: the CPU, the instruction set
+    its libraries were pinned to (ehil.cpu_dispatch), their versions. Two runs that differ here
+    may differ in their figures' last digits, and in the closed loop's trials near a threshold."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from ehil import cpu_dispatch
+
+    def ver(name):
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return "-"
+    return {"ehil.cpu": cpu_dispatch.cpu_model()[:250], "ehil.cpu_dispatch": cpu_dispatch.describe()[:250],
+            "ehil.libraries": " ".join(f"{n}=={ver(n)}" for n in NUMERIC_LIBRARIES)}
 
 
 @contextmanager
@@ -283,7 +304,7 @@ def stage_run(stage: str, cfg, data_hash: str | None = None):
         params = to_dict(cfg)
         exp_id = _experiment_id(mlflow, params.get("mlflow", {}).get("experiment", "ehil"), root)
         tags = {"ehil.stage": stage, "dvc.stage": stage, "git.commit": git_commit(root),
-                "profile": str(params.get("profile", ""))}
+                "profile": str(params.get("profile", "")), **machine_tags()}
         if data_hash:
             tags["data.hash"] = data_hash
         parent = os.environ.get("EHIL_PARENT_RUN_ID")
