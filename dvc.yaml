@@ -806,6 +806,7 @@ stages:
       - ${train.out_dir}/state
       - ${deploy.bundle_dir}
       - ${evaluate.out_dir}
+      - plots/offline_predictions.parquet  # criterion 4's tolerance: F2 on the demonstrations held out
     params:
       - seed
       - explain

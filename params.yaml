@@ -408,6 +408,12 @@ explain:
   prediction:
     seed: 70000
     repeats: 1
+    methods:
+    - ehil
+    - ehil_fill_stream_tilt
+    goal_quantile: 0.95
+    rehearsals: 5
+    rehearsal_seed: 72000
     tasks:
     - scene: 16
     - scene: 17

@@ -18,8 +18,11 @@ from ehil.sim.world import PhysicsConfig
 from ehil.tracking import digest_files, publish
 from ehil.vocabulary import model_path
 
-# Failure prediction and tracing are what `dvc metrics show` lists; perturbations are in breakdowns/explain.json.
-HEADLINE = ("prediction", "failure_traces")
+# Failure prediction (per method: right with every criterion and with the paper's three, failures foreseen, false
+# alarms) and tracing are what `dvc metrics show` lists; the per-criterion counts, criterion 4's tolerances, the
+# criteria's wording, the per-task rows and the perturbations are in breakdowns/explain.json.
+HEADLINE = tuple(f"prediction.methods.*.{k}" for k in ("correct", "predictions", "failures_foreseen", "false_alarms",
+                                                       "paper_criteria.correct")) + ("failure_traces",)
 
 
 def main() -> None:
@@ -33,7 +36,8 @@ def main() -> None:
     physics = PhysicsConfig(**to_dict(cfg.world.physics))
     n = int(cfg.data.label.n_states)
 
-    prediction, table = prediction_experiment(cfg, p["models"], bundle, out / "prediction", physics)
+    prediction, table = prediction_experiment(cfg, p["models"], bundle, out / "prediction", physics,
+                                              Path("plots/offline_predictions.parquet"))
     table.to_csv(out / "prediction.csv", index=False)
     print(f"failure prediction experiment: {time.perf_counter() - t0:.0f} s")
     perturbation, ptable = perturbation_experiment(cfg, p["models"], bundle, out / "perturbations", physics)
@@ -60,10 +64,14 @@ def main() -> None:
         _, graph = failure_trace(rec, by_trial[rec["trial_id"]], n)
         graph.render(out / "graph_success_example.png", f"{rec['trial_id']}: success")
     print(f"failure traces: {time.perf_counter() - t0:.0f} s")
-    metrics = {"prediction": prediction, "perturbations": perturbation,
+    tasks = table.astype(object).where(table.notna(), None).to_dict("records")  # JSON: no NaN
+    metrics = {"prediction": prediction, "prediction_tasks": tasks, "perturbations": perturbation,
                "failure_traces": {"failed_trials": len(failed), "with_skipped_states": sum(bool(t["skipped"]) for t in traced)}}
-    scalars = {"prediction_accuracy": prediction["accuracy"], "prediction_correct": prediction["correct"],
-               "predictions": prediction["predictions"], "failed_trials_traced": len(failed)}
+    scalars = {"failed_trials_traced": len(failed)}
+    for m, r in prediction["methods"].items():
+        scalars.update({f"prediction_{m}_criterion_4_tolerance_frames": prediction["criterion_4"][m]["tolerance_frames"],f"prediction_{m}_correct": r["correct"], f"prediction_{m}_accuracy": r["accuracy"],
+                        f"prediction_{m}_paper_criteria_correct": r["paper_criteria"]["correct"],
+                        f"prediction_{m}_predictions": r["predictions"]})
     for case, r in perturbation.items():
         if case != "baseline":
             scalars.update({f"perturbation_{case}_state_changed_frac": r["state_changed_frac"],
@@ -75,8 +83,10 @@ def main() -> None:
     publish("explain", cfg, metrics, scalars=scalars, artifacts=artifacts, metrics_artifact="explain_metrics.json",
             headline=HEADLINE,
             data_hash=digest_files([*models, bundle / "manifest.json"]), json_default=float)
-    print(f"failure prediction: {prediction['correct']}/{prediction['predictions']} right; "
-          f"{len(failed)} failed EHIL trials traced")
+    for m, r in prediction["methods"].items():
+        print(f"failure prediction of {m}: {r['correct']}/{r['predictions']} right with every criterion, "
+              f"{r['paper_criteria']['correct']} with the paper's three")
+    print(f"{len(failed)} failed EHIL trials traced")
 
 
 if __name__ == "__main__":

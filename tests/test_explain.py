@@ -1,6 +1,7 @@
-"""Explainability: the three failure criteria on hand-made sequences, the logical graph and its
-editing (the controller's s_goal, one code path), failure traces, and Grad-CAM maps that have
-the frame's size and follow the decisive region."""
+"""Explainability: the failure criteria (the paper's three, the goal transition, the rehearsal's
+majority) on hand-made sequences and their score, the logical graph and its editing (the
+controller's s_goal, one code path), failure traces, and Grad-CAM maps that have the frame's
+size and follow the decisive region."""
 
 import json
 
@@ -10,7 +11,17 @@ import pytest
 import torch
 
 from ehil.explain.graph import LogicalGraph
-from ehil.explain.prediction import failure_criteria, predict_success, suppress_flicker
+from ehil.explain.prediction import (
+    failure_criteria,
+    first_held,
+    goal_offset,
+    goal_tolerance,
+    goal_violation,
+    predict_success,
+    rehearsal_predicts_success,
+    score,
+    suppress_flicker,
+)
 from ehil.explain.tracing import failure_trace, initial_state
 from ehil.policy.constraints import SafetyLimits
 from ehil.policy.controller import EhilController
@@ -61,6 +72,44 @@ def test_flicker_shorter_than_min_run_is_ignored():
     assert failure_criteria(GOOD_PHASES, states, N, min_run=1)
     assert failure_criteria(GOOD_PHASES, states, N, min_run=3) == []
     assert suppress_flicker([1, 1, 5, 1, 1, 2, 2, 2], 2).tolist() == [1, 1, 1, 1, 1, 2, 2, 2]
+
+
+def test_criterion_4_the_goal_transition_against_the_label():
+    labelled = np.array(GOOD_STATES)  # N first labelled at frame 19
+    at_n = labelled >= N
+    late = labelled.copy()
+    late[19:24] = 7  # F2 keeps reading 7 for five frames after the label's N
+    assert goal_offset(at_n, at_n) == 0
+    assert goal_offset(late >= N, at_n) == 5
+    early = labelled.copy()
+    early[15:19] = N
+    assert goal_offset(early >= N, at_n) == -4
+    assert goal_offset(np.zeros_like(at_n), at_n) == len(labelled) - 19  # never: late by the rest
+    assert goal_offset(at_n, np.zeros_like(at_n)) is None  # the label never reaches N: nothing to compare
+    flicker = labelled.copy()
+    flicker[10] = N  # one frame of N long before the label: flicker (or a fill stop's frames), not the goal
+    assert goal_offset(flicker >= N, at_n, frames=3) == 0 and goal_offset(flicker >= N, at_n) == -9
+    assert first_held([1, 0, 1, 1, 0, 1, 1, 1], 3) == 5 and first_held([1, 1], 3) is None
+    tol = goal_tolerance([1, 2, 2, -3, None, 2], 0.8)
+    assert 2.0 < tol <= 3.0
+    assert goal_violation(2, tol) is None and goal_violation(None, tol) is None
+    v = goal_violation(5, tol, 19)
+    assert v.criterion == 4 and v.step == 24 and "F2 reaches N 5 frames late" in v.detail
+    assert "fill reads 0.93 full 4 frames early" in goal_violation(-4, tol, reading="fill reads 0.93 full").detail
+    with pytest.raises(ValueError, match="held-out"):
+        goal_tolerance([None, None], 0.95)
+    with pytest.raises(ValueError, match="goal_quantile"):
+        goal_tolerance([1, 2], 0.0)
+
+
+def test_criterion_5_and_the_score_against_what_happened():
+    assert rehearsal_predicts_success(3, 5) and not rehearsal_predicts_success(2, 5)
+    assert not rehearsal_predicts_success(1, 2)  # a tie is no majority
+    with pytest.raises(ValueError):
+        rehearsal_predicts_success(0, 0)
+    s = score([True, False, False, True], [True, False, True, False])
+    assert (s["correct"], s["failures_foreseen"], s["false_alarms"], s["actual_failures"]) == (2, 1, 1, 2)
+    assert s["correct_if_all_predicted_to_succeed"] == 2 and s["accuracy"] == 0.5
 
 
 def sequence(states, phases, p_right=0.9):

@@ -182,10 +182,24 @@ def test_repro_explains_predictions_perturbations_and_failures(repro):
     proj, _, _, _ = repro
     explain = yaml.safe_load((proj / "breakdowns/explain.json").read_text())
     pred = explain["prediction"]
-    assert pred["predictions"] == 2 and 0 <= pred["correct"] <= 2  # smoke: scenes 18 and 21 (camera shifted)
-    table = pd.read_csv(proj / "data/explain/prediction.csv")
-    assert set(table.columns) >= {"predicted_success", "actual_success", "correct", "criteria"}
+    assert set(pred["methods"]) == {"ehil", "ehil_fill_stream_tilt"}  # the paper's EHIL and the shipped variant
+    for r in pred["methods"].values():  # smoke: scenes 18 and 21 (camera shifted)
+        assert r["predictions"] == r["paper_criteria"]["predictions"] == 2 and 0 <= r["correct"] <= 2
+        assert set(r["by_criterion"]) == {"0", "1", "2", "3", "4", "5"}
+    # criterion 4 reads what each method stops on: F2's N for the paper's EHIL, its fill network for the variant
+    assert pred["criterion_4"]["ehil"]["reading"] == "F2 reaches N"
+    assert pred["criterion_4"]["ehil_fill_stream_tilt"]["reading"].startswith("fill_dagger3 reads")
+    assert all(c["held_out_demonstrations"] > 0 and c["tolerance_frames"] >= 0 for c in pred["criterion_4"].values())
+    table = pd.read_csv(proj / "data/explain/prediction.csv", dtype={"criteria": str})
+    assert set(table.columns) >= {"method", "predicted_success", "predicted_success_paper", "actual_success", "correct",
+                                  "criteria", "goal_offset_frames", "rehearsal_successes"}
     assert (table.correct == (table.predicted_success == table.actual_success)).all()
+    # More criteria only add predicted failures; criterion 5 fired exactly where most rehearsal pours failed.
+    assert (table.predicted_success <= table.predicted_success_demonstration).all()
+    assert (table.predicted_success_demonstration <= table.predicted_success_paper).all()
+    fired = table.criteria.fillna("").str.split()
+    assert (fired.apply(lambda c: "5" in c) == (2 * table.rehearsal_successes <= table.rehearsals)).all()
+    assert len(explain["prediction_tasks"]) == len(table) == 4
     assert set(explain["perturbations"]) == {"hand", "occluder", "baseline"}
     assert 0.0 <= explain["perturbations"]["occluder"]["state_changed_frac"] <= 1.0
     assert (proj / "data/explain/perturbations/gradcam_occluder.png").is_file()
@@ -228,7 +242,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     # The pipeline's run lasts from dvc's start to its last stage's end, and shows the headline figures.
     assert parent.info.start_time <= min(r.info.start_time for r in runs.values())
     assert parent.info.end_time >= max(r.info.end_time for r in runs.values())
-    assert {"online.success.ehil.overall.rate", "offline.table3.test.hierarchy2_accuracy", "explain.prediction.correct",
+    assert {"online.success.ehil.overall.rate", "offline.table3.test.hierarchy2_accuracy", "explain.prediction.methods.ehil.correct",
             "train_state.val_acc", "diagnose.rungs.oracle_both.overall.rate"} <= set(parent.data.metrics)
     assert not [k for k in parent.data.metrics if ".per_scene." in k]  # breakdowns stay on the stage's run
     # A stage's run lasts as long as its process: evaluate_online's closed loop is not 0.2 s.

@@ -73,6 +73,7 @@ evaluate:
     trials_per_scene: 1
 explain:
   prediction:
+    rehearsals: 3
     tasks:
       - {scene: 18}
       - {scene: 21, perturbations: [camera_shift]}

@@ -14,7 +14,7 @@ looked.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
@@ -22,11 +22,23 @@ import numpy as np
 import pandas as pd
 import torch
 
-from ehil.data.ingest import ingest, load_frames
-from ehil.data.label import label_dataset
+from ehil.data.ingest import check_aligned, ingest, load_frames
+from ehil.data.label import fill_fractions, label_dataset
 from ehil.deploy.runtime import Runtime
 from ehil.explain.gradcam import explain_frames
-from ehil.explain.prediction import predict_success
+from ehil.explain.prediction import (
+    CRITERIA,
+    DEMONSTRATION_CRITERIA,
+    PAPER_CRITERIA,
+    Violation,
+    failure_criteria,
+    first_held,
+    goal_offset,
+    goal_tolerance,
+    goal_violation,
+    rehearsal_predicts_success,
+    score,
+)
 from ehil.models import io
 from ehil.models.inference import predict
 from ehil.plotting import pyplot, save_figure
@@ -38,8 +50,9 @@ from ehil.vocabulary import FPS, PHASE_NAMES, model_path
 
 
 def record_task_demonstrations(tasks, repeats: int, seed: int, out_dir: Path, world_resolution, ingest_resolution,
-                               physics, n_states: int, operators: int = 3, pipeline_seed: int = 0):
-    """Record, ingest and label one demonstration per task and repeat (the rig's path for new data)."""
+                               physics, n_states: int, operators: int = 3, pipeline_seed: int = 0, views=None):
+    """Record, ingest and label one demonstration per task and repeat (the rig's path for new data).
+    ``views`` (name -> its ``data.<name>_view`` config) are ingested too, to ``dataset_<name>_view``."""
     episodes = out_dir / "episodes"
     rows = []
     for r in range(int(repeats)):
@@ -55,89 +68,202 @@ def record_task_demonstrations(tasks, repeats: int, seed: int, out_dir: Path, wo
             rows.append({**rec, "task": i, "repeat": r, "initial_fill_ml": options.initial_fill_ml,
                          "perturbations": " ".join(options.perturbations.names())})
     ingest(episodes, out_dir / "dataset", tuple(ingest_resolution), workers=1, progress=False)
+    for name, view in (views or {}).items():
+        ingest(episodes, out_dir / f"dataset_{name}_view", tuple(view.resolution), workers=1, progress=False,
+               box=tuple(view.box))
+        check_aligned(out_dir / "dataset", out_dir / f"dataset_{name}_view")
     scenes = sorted({int(t["scene"]) for t in tasks})
     label_dataset(out_dir / "dataset", out_dir / "labelled", n_states, scenes, test_fraction=0.0)
     return pd.DataFrame(rows)
 
 
-def prediction_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path, physics) -> tuple[dict, pd.DataFrame]:
+@dataclass(frozen=True)
+class GoalReading:
+    """What a method stops on (criterion 4): its reading ``column`` (evaluate_offline's prediction
+    column) reaches ``goal`` for ``frames`` frames running, against the label ``truth`` reaching it."""
+
+    what: str
+    column: str
+    truth: str
+    goal: float
+    frames: int
+    network: str  # the network that reads it
+    view: str | None = None  # the view it reads (None: the whole frame)
 
 
+def goal_reading(method, manifest: dict, n_states: int, min_run: int) -> GoalReading:
+    """The paper's EHIL stops on F2's state N (Algorithm 2's slowing down); a method with a fill
+    network stops once it reads the fill the demonstrators slowed down at (the manifest's
+    ``retreat_fill``) for its ``consecutive_frames``."""
+    fill = getattr(method, "fill_network", None)
+    if fill:
+        f = manifest["models"][fill]
+        return GoalReading(f"{fill} reads {float(f['retreat_fill']):.3f} full", f"{fill}_pred", "fill",
+                           float(f["retreat_fill"]), int(f["consecutive_frames"]), fill, method.views[fill])
+    return GoalReading("F2 reaches N", "state_pred", "state", float(n_states), int(min_run), "state")
+
+
+def goal_tolerance_from_offline(predictions: Path, reading: GoalReading, quantile: float) -> tuple[float, int]:
+    """Criterion 4's tolerance from evaluate_offline's per-frame predictions on its test split
+    (demonstrations no network trained on): the ``quantile`` of |the goal offset| there, and how
+    many held-out demonstrations reached the goal."""
+    cols = ["episode_id", "frame", "split", reading.column, reading.truth]
+    try:
+        df = pd.read_parquet(predictions, columns=cols)
+    except (KeyError, ValueError) as e:  # pyarrow names a missing column in its message
+        raise ValueError(f"{predictions}: criterion 4 needs the columns {cols} ({reading.what}): {e}") from e
+    test = df[df.split == "test"].sort_values(["episode_id", "frame"])
+    if test.empty:
+        raise ValueError(f"{predictions}: no rows with split 'test'; criterion 4 needs demonstrations held out from training")
+    offsets = [goal_offset(ep[reading.column].to_numpy() >= reading.goal, ep[reading.truth].to_numpy() >= reading.goal,
+                           reading.frames) for _, ep in test.groupby("episode_id", sort=False)]
+    return goal_tolerance(offsets, quantile), sum(o is not None for o in offsets)
+
+
+def _fired(violations, criteria) -> list[int]:
+    return sorted({v.criterion for v in violations if v.criterion in criteria})
+
+
+def prediction_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path, physics,
+                          offline_predictions: Path) -> tuple[dict, pd.DataFrame]:
+    """Per task and method: the criteria's verdicts (the paper's 1-3 and 4 on the demonstration,
+    5 from rehearsal pours), the scored closed-loop pour, and whether each prediction was right.
+    Each method in ``explain.prediction.methods`` is predicted and scored on the same pours."""
     ex = cfg.explain
+    pr = ex.prediction
     n = int(cfg.data.label.n_states)
-    tasks = [dict(t) for t in ex.prediction.tasks]
-    demos = record_task_demonstrations(tasks, int(ex.prediction.repeats), int(ex.prediction.seed), out_dir,
+    min_run = int(ex.min_run)
+    tasks = [dict(t) for t in pr.tasks]
+    methods = [str(m) for m in pr.methods]
+    rehearsals = int(pr.rehearsals)
+    runtimes = {}
+    for m in methods:
+        try:
+            runtimes[m] = Runtime.load(bundle_dir, method=m)
+        except ValueError as e:
+            raise ValueError(f"explain.prediction.methods: {m!r} cannot run from {bundle_dir}: {e}") from e
+    readings = {m: goal_reading(rt.method, rt.bundle.manifest, n, min_run) for m, rt in runtimes.items()}
+    tolerances = {m: goal_tolerance_from_offline(offline_predictions, r, float(pr.goal_quantile))
+                  for m, r in readings.items()}
+    views = {r.view: cfg.data[f"{r.view}_view"] for r in readings.values() if r.view}
+    demos = record_task_demonstrations(tasks, int(pr.repeats), int(pr.seed), out_dir,
                                        cfg.world.resolution, cfg.data.ingest.resolution, physics, n,
-                                       pipeline_seed=int(cfg.seed))
+                                       pipeline_seed=int(cfg.seed), views=views)
     labels = pd.read_parquet(out_dir / "labelled" / "labels.parquet")
-    frames = load_frames(out_dir / "dataset")
+    frames = {None: load_frames(out_dir / "dataset"), **{v: load_frames(out_dir / f"dataset_{v}_view") for v in views}}
+    fill = fill_fractions(out_dir / "dataset") if any(r.truth == "fill" for r in readings.values()) else None
     phase_net, _ = io.load(model_path(models_dir, "phase"))
     state_net, _ = io.load(model_path(models_dir, "state"))
-    runtime = Runtime.load(bundle_dir)
+    fill_nets = {r.network: io.load(model_path(models_dir, r.network))[0] for r in readings.values() if r.truth == "fill"}
     rows, graphs = [], {}
     for d in demos.itertuples():
         ep = labels[labels.episode_id == d.episode_id].sort_values("frame")
         task = tasks[d.task]
-        row = {"episode_id": d.episode_id, "scene": d.scene, "repeat": d.repeat, "perturbations": d.perturbations,
-               "initial_fill_ml": d.initial_fill_ml, "demo_success": d.success}
-        if ep.empty:  # the label stage could not label it (e.g. the operator never poured)
-            rows.append({**row, "predicted_success": False, "criteria": "unlabelled", "n_violations": 0})
+        cap = get_scene(int(d.scene)).container.capacity * 1e6
+        demo = {"episode_id": d.episode_id, "scene": d.scene, "repeat": d.repeat, "perturbations": d.perturbations,
+                "initial_fill_ml": d.initial_fill_ml, "demo_success": d.success}
+        if ep.empty:  # the label stage could not label it (e.g. the operator never poured): nothing to read
+            violations = [Violation(0, -1, "the demonstration could not be labelled")]
+            read = {}
         else:
             samples = ep["sample"].to_numpy()
-            p_phase = torch.softmax(torch.from_numpy(predict(phase_net, frames, samples)), 1).numpy()
-            p_state = torch.softmax(torch.from_numpy(predict(state_net, frames, samples)), 1).numpy()
-            verdict = predict_success(p_phase.argmax(1), p_state.argmax(1), n, int(ex.max_jump), int(ex.min_run))
-            row.update(predicted_success=verdict["predicted_success"], criteria=" ".join(map(str, verdict["criteria"])),
-                       n_violations=verdict["n_violations"],
-                       first_violation=verdict["violations"][0]["detail"] if verdict["violations"] else "",
-                       state_accuracy=float((p_state.argmax(1) == ep.state.to_numpy()).mean()),
-                       phase_accuracy=float((p_phase.argmax(1) == ep.phase.to_numpy()).mean()))
-            graphs[d.episode_id] = (ep, p_phase, p_state, verdict)
-        trial = Trial("prediction", d.episode_id, int(d.scene), int(ex.prediction.seed) + 7919 * (d.repeat + 1)
-                      + int(d.scene), "ehil", initial_fill_ml=float(d.initial_fill_ml),
-                      perturbations=tuple(task.get("perturbations", [])))
-        res = run_trial(runtime, trial, physics, tuple(cfg.world.resolution))
-        row.update(actual_success=res.record["success"], actual_failure=res.record["failure_causes"],
-                   actual_fill=res.record["fill_fraction"])
-        row["correct"] = bool(row["predicted_success"] == row["actual_success"])
-        rows.append(row)
+            p_phase = torch.softmax(torch.from_numpy(predict(phase_net, frames[None], samples)), 1).numpy()
+            p_state = torch.softmax(torch.from_numpy(predict(state_net, frames[None], samples)), 1).numpy()
+            violations = failure_criteria(p_phase.argmax(1), p_state.argmax(1), n, int(ex.max_jump), min_run)
+            read = {"state": (p_state.argmax(1), ep.state.to_numpy())}
+            for name, net in fill_nets.items():
+                view = next(r.view for r in readings.values() if r.network == name)
+                read[name] = (predict(net, frames[view], samples).ravel(), fill.reindex(samples).to_numpy())
+            demo.update(state_accuracy=float((p_state.argmax(1) == ep.state.to_numpy()).mean()),
+                        phase_accuracy=float((p_phase.argmax(1) == ep.phase.to_numpy()).mean()))
+            graphs[d.episode_id] = (ep, p_phase, p_state)
+        scenario = {"initial_fill_ml": float(d.initial_fill_ml), "perturbations": tuple(task.get("perturbations", []))}
+        for m, runtime in runtimes.items():
+            reading, (tolerance, _) = readings[m], tolerances[m]
+            offset, mine = None, list(violations)
+            if reading.network in read:  # criterion 4 on what this method stops on
+                value, truth = read[reading.network]
+                offset = goal_offset(value >= reading.goal, truth >= reading.goal, reading.frames)
+                off = goal_violation(offset, tolerance, first_held(truth >= reading.goal), reading.what)
+                mine = sorted(mine + ([off] if off else []), key=lambda v: (v.step, v.criterion))
+            # Criterion 5: rehearsal pours of the task (other seeds than the scored one below).
+            wins = sum(run_trial(runtime, Trial("rehearsal", f"{d.episode_id}_r{r}", int(d.scene),
+                                                int(pr.rehearsal_seed) + 7919 * r + int(d.scene), m, **scenario),
+                                 physics, tuple(cfg.world.resolution)).record["success"] for r in range(rehearsals))
+            fired = _fired(mine, DEMONSTRATION_CRITERIA) + ([] if rehearsal_predicts_success(wins, rehearsals) else [5])
+            trial = Trial("prediction", d.episode_id, int(d.scene), int(pr.seed) + 7919 * (d.repeat + 1) + int(d.scene),
+                          m, **scenario)
+            res = run_trial(runtime, trial, physics, tuple(cfg.world.resolution))
+            row = {**demo, "method": m, "goal_reading": reading.what, "goal_offset_frames": offset,
+                   "goal_tolerance_frames": tolerance, "first_violation": mine[0].detail if mine else "",
+                   "rehearsal_successes": wins, "rehearsals": rehearsals, "criteria": " ".join(map(str, fired)),
+                   "predicted_success_paper": not set(fired) & set(PAPER_CRITERIA),
+                   "predicted_success_demonstration": not set(fired) & set(DEMONSTRATION_CRITERIA),
+                   "predicted_success": not fired,
+                   "actual_success": res.record["success"], "actual_failure": res.record["failure_causes"],
+                   "actual_fill": res.record["fill_fraction"], "capacity_ml": cap}
+            row["correct_paper"] = bool(row["predicted_success_paper"] == row["actual_success"])
+            row["correct"] = bool(row["predicted_success"] == row["actual_success"])
+            rows.append(row)
     table = pd.DataFrame(rows)
     plot_prediction_sheet(graphs, table, n, out_dir / "prediction_sheet.png")
-    k, total = int(table.correct.sum()), len(table)
-    tp = int(((~table.predicted_success) & (~table.actual_success)).sum())
-    summary = {"correct": k, "predictions": total, "accuracy": k / total if total else float("nan"),
-               "predicted_failures": int((~table.predicted_success).sum()),
-               "actual_failures": int((~table.actual_success).sum()), "failures_foreseen": tp}
+    summary = {"methods": {m: prediction_scores(table[table.method == m]) for m in methods},
+               "criteria": {str(c): text for c, text in CRITERIA.items()},
+               "criterion_4": {m: {"reading": readings[m].what, "tolerance_frames": tol, "quantile": float(pr.goal_quantile),
+                                   "held_out_demonstrations": held_out} for m, (tol, held_out) in tolerances.items()},
+               "criterion_5": {"rehearsals": rehearsals}}
     return summary, table
 
 
+def prediction_scores(table: pd.DataFrame) -> dict:
+    """One method's predictions scored: with every criterion (the headline), with the paper's three,
+    with the demonstration's four; and per criterion, the tasks it flagged, how many of them failed,
+    and the failures it alone foresaw."""
+    actual = table.actual_success.to_numpy(bool)
+    fired = [set(map(int, str(c).split())) if isinstance(c, str) and c else set() for c in table.criteria]
+    by = {}
+    for c in CRITERIA:
+        flagged = np.array([c in f for f in fired], bool)
+        alone = np.array([f == {c} for f in fired], bool)
+        by[str(c)] = {"flagged": int(flagged.sum()), "flagged_and_failed": int((flagged & ~actual).sum()),
+                      "failures_only_it_foresaw": int((alone & ~actual).sum())}
+    return {**score(table.predicted_success.to_numpy(bool), actual),
+            "paper_criteria": score(table.predicted_success_paper.to_numpy(bool), actual),
+            "demonstration_criteria": score(table.predicted_success_demonstration.to_numpy(bool), actual),
+            "by_criterion": by}
+
+
 def plot_prediction_sheet(graphs: dict, table: pd.DataFrame, n_states: int, out: Path) -> Path:
-    """Per task: the labels, F2's per-frame state and F1's phase (as the paper's Fig. 12), with
-    the prediction and what happened closed loop."""
+    """Per task: the labels, F2's per-frame state and F1's phase (as the paper's Fig. 12), and per
+    method the criteria that fired, the prediction and what happened closed loop."""
     plt = pyplot()
 
     ids = list(graphs)
     cols = 2
     rows = max(1, (len(ids) + 1) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(12, 2.2 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(12, 2.5 * rows), squeeze=False)
     for ax, eid in zip(axes.ravel(), ids):
-        ep, p_phase, p_state, verdict = graphs[eid]
-        r = table[table.episode_id == eid].iloc[0]
+        ep, p_phase, p_state = graphs[eid]
         t = ep.t.to_numpy()
         ax.step(t, ep.state, where="post", color="red", lw=1.5, label="label s")
         ax.plot(t, p_state.argmax(1), ".", ms=2, color="black", label="F2 s")
         ax.step(t, ep.phase, where="post", color="salmon", lw=1, ls="--", label="label c")
         ax.plot(t, p_phase.argmax(1), ".", ms=1.5, color="grey", label="F1 c")
-        pred = "success" if r.predicted_success else f"failure (criteria {r.criteria})"
-        actual = "success" if r.actual_success else f"failure ({r.actual_failure})"
-        ok = "right" if r.correct else "WRONG"
-        ax.set_title(f"scene {r.scene} {r.perturbations}: predicted {pred}; closed loop {actual}: {ok}", fontsize=7,
-                     color="black" if r.correct else "red")
+        lines, wrong = [], False
+        for r in table[table.episode_id == eid].itertuples():
+            pred = "success" if r.predicted_success else f"failure ({r.criteria})"
+            actual = "success" if r.actual_success else f"failure ({r.actual_failure})"
+            lines.append(f"{r.method}: predicted {pred}, closed loop {actual}" + ("" if r.correct else ": WRONG"))
+            wrong |= not r.correct
+        first = table[table.episode_id == eid].iloc[0]
+        ax.set_title(f"scene {first.scene} {first.perturbations or ''}\n" + "\n".join(lines), fontsize=6,
+                     color="red" if wrong else "black")
         ax.set_ylim(-0.5, n_states + 1.5)
         ax.tick_params(labelsize=6)
     for ax in axes.ravel()[len(ids):]:
         ax.axis("off")
     axes[0, 0].legend(fontsize=6, ncol=4)
+    fig.tight_layout()
     return save_figure(fig, out)
 
 
