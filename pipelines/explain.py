@@ -69,9 +69,10 @@ def main() -> None:
                "failure_traces": {"failed_trials": len(failed), "with_skipped_states": sum(bool(t["skipped"]) for t in traced)}}
     scalars = {"failed_trials_traced": len(failed)}
     for m, r in prediction["methods"].items():
-        scalars.update({f"prediction_{m}_criterion_4_tolerance_frames": prediction["criterion_4"][m]["tolerance_frames"],f"prediction_{m}_correct": r["correct"], f"prediction_{m}_accuracy": r["accuracy"],
+        scalars.update({f"prediction_{m}_correct": r["correct"], f"prediction_{m}_accuracy": r["accuracy"],
                         f"prediction_{m}_paper_criteria_correct": r["paper_criteria"]["correct"],
-                        f"prediction_{m}_predictions": r["predictions"]})
+                        f"prediction_{m}_predictions": r["predictions"],
+                        f"prediction_{m}_criterion_4_tolerance_frames": prediction["criterion_4"][m]["tolerance_frames"]})
     for case, r in perturbation.items():
         if case != "baseline":
             scalars.update({f"perturbation_{case}_state_changed_frac": r["state_changed_frac"],

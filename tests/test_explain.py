@@ -17,7 +17,6 @@ from ehil.explain.prediction import (
     goal_offset,
     goal_tolerance,
     goal_violation,
-    predict_success,
     rehearsal_predicts_success,
     score,
     suppress_flicker,
@@ -34,7 +33,6 @@ GOOD_STATES = [0] * 5 + [1, 1, 2, 2, 3, 3, 4, 4, 5, 5, 6, 6, 7, 7] + [N] * 3 + [
 
 def test_a_sequence_that_follows_the_logic_predicts_success():
     assert failure_criteria(GOOD_PHASES, GOOD_STATES, N) == []
-    assert predict_success(GOOD_PHASES, GOOD_STATES, N)["predicted_success"]
 
 
 def test_criterion_1_a_transition_backwards():

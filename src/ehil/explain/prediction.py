@@ -26,7 +26,7 @@ Two more criteria (issue 12), scored beside the paper's and reported per criteri
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -71,14 +71,6 @@ def failure_criteria(phases, states, n_states: int, max_jump: int = 3, min_run: 
     for f in jumps:
         found.append(Violation(3, int(f), f"state jumps {int(s[f - 1])} -> {int(s[f])} in one frame"))
     return sorted(found, key=lambda v: (v.step, v.criterion))
-
-
-def predict_success(phases, states, n_states: int, max_jump: int = 3, min_run: int = 1) -> dict:
-    violations = failure_criteria(phases, states, n_states, max_jump, min_run)
-    return {"predicted_success": not violations,
-            "criteria": sorted({v.criterion for v in violations}),
-            "violations": [asdict(v) for v in violations[:20]],
-            "n_violations": len(violations)}
 
 
 # Beyond the paper's three criteria (issue 12): what a user would check before a new task runs.
