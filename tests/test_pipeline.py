@@ -294,6 +294,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
 
 
 def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
+    import pandas as pd
     from mlflow.tracking import MlflowClient
 
     proj, env, run, _ = repro
@@ -317,6 +318,9 @@ def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
     assert not any(k.startswith("adaptability.") for k in bc.data.metrics)
     for job in (ehil, bc):
         assert {"trials.csv", "metrics.json", "config.yaml"} <= {a.path for a in client.list_artifacts(job.info.run_id)}
+        job_dir = proj / job.data.tags["ehil.job_dir"]  # every decision of its trials, for reading its failures
+        trial_ids = set(pd.read_csv(job_dir / "trials.csv").trial_id)
+        assert set(pd.read_parquet(job_dir / "traces.parquet", columns=["trial_id"]).trial_id) == trial_ids
     assert ehil.data.params["train.out_dir"] == bc.data.params["train.out_dir"] == "models"
     assert ehil.data.tags["ehil.job_dir"].startswith("multirun/") and ehil.data.tags["ehil.job_dir"] != bc.data.tags["ehil.job_dir"]
     assert ehil.data.metrics["lambda"] in (0.0, 0.2, 0.4)  # the job tunes lambda for its networks, as the pipeline does

@@ -37,10 +37,13 @@ JOB_SUITES = ("success", "adaptability")
 def closed_loop(cfg: DictConfig, method, p: dict, out_dir: Path) -> dict:
     """The method's closed-loop success in the world, through an exported bundle: the success suite
     and, for a method with a logical graph, the adaptability suite, with the latter's rate over all
-    its cases (``adaptability.overall``) beside each case's."""
+    its cases (``adaptability.overall``) beside each case's. Every decision of every trial goes to the
+    job's ``traces.parquet`` (as evaluate_online's ``data/online/traces.parquet``), so a job's failures
+    can be read as the pipeline's are; it stays in the job's folder, not in MLflow (megabytes a job)."""
     trials = plan_trials(cfg.evaluate, int(cfg.data.label.n_states), suites=JOB_SUITES, methods=(method.name,))
-    records, _, _ = evaluate_models(cfg, p["models"], p["labels"], trials, methods=(method.name,))
+    records, traces, _ = evaluate_models(cfg, p["models"], p["labels"], trials, methods=(method.name,))
     records.to_csv(out_dir / "trials.csv", index=False)
+    traces.to_parquet(out_dir / "traces.parquet", index=False)
     summary = summarise(records)
     adapt = records[records.suite == "adaptability"]
     if len(adapt):
