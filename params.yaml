@@ -314,7 +314,7 @@ deploy:
   methods:
   - ehil
   - bc
-  - ehil_fill_stream_tilt
+  - ehil_fill_ends_pour
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online
@@ -410,7 +410,7 @@ explain:
     repeats: 1
     methods:
     - ehil
-    - ehil_fill_stream_tilt
+    - ehil_fill_ends_pour
     goal_quantile: 0.95
     rehearsals: 5
     rehearsal_seed: 72000

@@ -56,6 +56,27 @@ def test_near_the_stop_f1_may_slow_down_and_at_the_stop_the_fill_decides():
     assert (d.phase, d.state) == (2, N)  # the fill stop, as ehil_fill_stop's
 
 
+def test_with_no_margin_only_the_fill_ends_pouring():
+    """ehil_fill_ends_pour: F1's slowing down a point below the stop is held back, as far below
+    as its early closed-loop slowing down came (0.83-0.88 true full); the fill stop still ends it."""
+    ctl = paced(margin=0.0)
+    ctl.reset()
+    ctl.decide(*POURING, 0.3, 0.3)
+    for fill in (0.84, 0.89, 0.92):
+        d = ctl.decide([0.0, 0.05, 0.9, 0.05], POURING[1], 0.3, fill)
+        assert d.phase == 1 and any("held back" in r for r in d.rules)
+    assert ctl.decide(*POURING, 0.3, 0.935).phase == 1
+    d = ctl.decide(*POURING, 0.3, 0.936)
+    assert (d.phase, d.state) == (2, N) and any(r.startswith("fill 0.936 >= 0.930 on 2 frames") for r in d.rules)
+    ctl.reset()
+    ctl.decide(*POURING, 0.3, 0.3)
+    assert ctl.decide([0.0, 0.05, 0.9, 0.05], POURING[1], 0.3, 0.931).phase == 2  # at the stop F1 is not held back
+    ctl.reset()
+    ctl.decide(*POURING, 0.3, 0.3)
+    d = ctl.decide([0.0, 0.05, 0.9, 0.05], POURING[1], 0.3, float("nan"))
+    assert d.phase == 2  # a frame the fill network cannot read leaves F1 as the paper's EHIL has it
+
+
 def test_the_fill_state_never_goes_back_and_reaches_a_goal_as_the_papers_ehil():
     ctl = paced()
     ctl.reset()
@@ -277,6 +298,10 @@ def test_ehil_fill_lead_is_ehil_fill_reckon_dagger2_with_the_lead_stop():
     assert stream.networks == tilt.networks and stream.training_stages == tilt.training_stages
     assert stream.controller_settings == {**tilt.controller_settings, "onset_frames": 12, "onset_omega": -0.0515,
                                           "thin_frames": 12, "thin_rise": 0.040, "thin_below": 0.787}
+    ends = get_method("ehil_fill_ends_pour")
+    assert ends.networks == stream.networks and ends.training_stages == stream.training_stages
+    assert ends.controller_settings == {**stream.controller_settings, "margin": 0.0}
+    assert stream.controller_settings["margin"] == 0.05  # the shipped variant before it keeps its margin
 
 
 weird = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-2, 2))

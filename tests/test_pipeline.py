@@ -90,7 +90,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     online = yaml.safe_load((proj / "breakdowns/online.json").read_text())
     trials = pd.read_csv(proj / "data/online/trials.csv")
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
-    assert methods == ["ehil", "bc", "ehil_fill_stream_tilt"]  # the paper's two and the variant that pours best
+    assert methods == ["ehil", "bc", "ehil_fill_ends_pour"]  # the paper's two and the variant that pours best
     # smoke: 1 trial per scene, seen 18 + unseen 21, every method of the bundle on the same seeds
     assert len(trials[trials.suite == "success"]) == 2 * len(methods)
     assert set(trials[trials.method == "ehil"].seed) >= set(trials[trials.method == "bc"].seed)
@@ -109,7 +109,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     bundle = load_bundle(proj / "bundle")
     assert bundle.manifest["lambda"] == tuning["lambda"]
     assert bundle.manifest["metrics"]["online"]["success"]["ehil"]["overall"]["trials"] == 2
-    # the bundle ships what its methods run: ehil_fill_stream_tilt reads round 3's fill network on the target's view
+    # the bundle ships what its methods run: ehil_fill_ends_pour reads round 3's fill network on the target's view
     assert set(bundle.manifest["files"]) == {f"{n}.onnx" for n in ("phase", "state", "action", "bc", "fill_dagger3")}
     assert bundle.manifest["views"]["target"]["resize"] == [72, 50]
     assert 0.8 < bundle.manifest["models"]["fill_dagger3"]["retreat_fill"] < 1.0
@@ -182,13 +182,13 @@ def test_repro_explains_predictions_perturbations_and_failures(repro):
     proj, _, _, _ = repro
     explain = yaml.safe_load((proj / "breakdowns/explain.json").read_text())
     pred = explain["prediction"]
-    assert set(pred["methods"]) == {"ehil", "ehil_fill_stream_tilt"}  # the paper's EHIL and the shipped variant
+    assert set(pred["methods"]) == {"ehil", "ehil_fill_ends_pour"}  # the paper's EHIL and the shipped variant
     for r in pred["methods"].values():  # smoke: scenes 18 and 21 (camera shifted)
         assert r["predictions"] == r["paper_criteria"]["predictions"] == 2 and 0 <= r["correct"] <= 2
         assert set(r["by_criterion"]) == {"0", "1", "2", "3", "4", "5"}
     # criterion 4 reads what each method stops on: F2's N for the paper's EHIL, its fill network for the variant
     assert pred["criterion_4"]["ehil"]["reading"] == "F2 reaches N"
-    assert pred["criterion_4"]["ehil_fill_stream_tilt"]["reading"].startswith("fill_dagger3 reads")
+    assert pred["criterion_4"]["ehil_fill_ends_pour"]["reading"].startswith("fill_dagger3 reads")
     assert all(c["held_out_demonstrations"] > 0 and c["tolerance_frames"] >= 0 for c in pred["criterion_4"].values())
     table = pd.read_csv(proj / "data/explain/prediction.csv", dtype={"criteria": str})
     assert set(table.columns) >= {"method", "predicted_success", "predicted_success_paper", "actual_success", "correct",
@@ -269,9 +269,10 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     for r in per_method:
         m = r.data.tags["method"]
         assert r.data.metrics["success.overall.rate"] == online.data.metrics[f"success.{m}.overall.rate"]
-    variant = next(r for r in per_method if r.data.tags["method"] == "ehil_fill_stream_tilt")
+    variant = next(r for r in per_method if r.data.tags["method"] == "ehil_fill_ends_pour")
     assert variant.data.params["method.controller.reckon_frames"] == "25"  # how the variant differs, in the compare view
     assert variant.data.params["method.controller.onset_omega"] == "-0.0515"
+    assert variant.data.params["method.controller.margin"] == "0.0"  # what it changes of ehil_fill_stream_tilt
     assert {"trials.csv", "online_success.png", "videos"} <= {a.path for a in client.list_artifacts(online.info.run_id)}
     export = runs["export"]
     assert "manifest.json" in {a.path for a in client.list_artifacts(export.info.run_id, "bundle")} | {

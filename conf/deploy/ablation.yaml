@@ -10,11 +10,12 @@
 # ehil_fill_lead_dagger3 ehil_fill_lead after a third round, on its visits in Table IV's situations too;
 # ehil_fill_tilt_back ehil_fill_lead_dagger3 whose slowing down may tilt back below the demonstrated tilts;
 # ehil_fill_stream_tilt ehil_fill_tilt_back whose slowing down begins tilting back at least as fast as the
-# slowest demonstrator's, and whose cup tilts on while its stream is thinner than any demonstration's.
+# slowest demonstrator's, and whose cup tilts on while its stream is thinner than any demonstration's;
+# ehil_fill_ends_pour ehil_fill_stream_tilt in which F1 cannot end pouring before the fill is read at the stop.
 defaults:
   - default
   - _self_
 
 methods: [ehil, bc, ehil_target_view, ehil_fill_stop, ehil_fill_dagger, ehil_fill_paced, ehil_fill_stall,
   ehil_fill_reckon, ehil_fill_reckon_dagger2, ehil_fill_lead, ehil_fill_lead_dagger3, ehil_fill_tilt_back,
-  ehil_fill_stream_tilt]
+  ehil_fill_stream_tilt, ehil_fill_ends_pour]

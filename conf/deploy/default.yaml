@@ -6,9 +6,10 @@ tune:  # stage tune_lambda: replay demonstrations not trained on through F1/F2 w
   trace_episodes: 2  # Fig. 8: state traces per lambda of this many episodes
 bundle_dir: bundle
 # The methods the bundle ships; evaluate_online runs each of them on the same trials (what is evaluated is
-# what is shipped): the paper's EHIL and BC, and ehil_fill_stream_tilt, the variant that pours best in the world
-# (issue 12: EHIL with a stop and a pace read from the target's fill, after three rounds of data aggregation).
+# what is shipped): the paper's EHIL and BC, and ehil_fill_ends_pour, the variant that pours best in the world
+# (issue 12: EHIL with a stop and a pace read from the target's fill, after three rounds of data aggregation; its
+# pouring ends by the fill alone, not by F1).
 # The ablation of every registered variant is deploy=ablation (conf/deploy/ablation.yaml):
 # `dvc exp run -S deploy=ablation`.
-methods: [ehil, bc, ehil_fill_stream_tilt]
+methods: [ehil, bc, ehil_fill_ends_pour]
 registered_model: ehil-pouring  # MLflow model registry name

@@ -584,6 +584,24 @@ class EhilFillStreamTilt(EhilFillTiltBack):
     }
 
 
+
+class EhilFillEndsPour(EhilFillStreamTilt):
+    """``ehil_fill_stream_tilt`` in which only the fill ends pouring: F1's slowing down and leaving
+    are held back while the fill is read below the stop (``margin`` 0 instead of 0.05), so pouring
+    ends by the fill, reckoned, lead or stall stop. Issue 12: on 240 trials of the success and
+    adaptability suites at world seeds no suite uses (``evaluate.seed`` 90000, the shipped
+    variant's networks), 75 of ``ehil_fill_stream_tilt``'s pours ended by F1's slowing down within
+    the margin, and 17 of them underfilled, F1 slowing down at a true fill of 0.83-0.88 (the
+    demonstrators began to slow down at 0.877 and more: the 249 training episodes' labels). What
+    arrived after F1's slowing down (0.023 of the capacity, median) was less than after the fill's
+    stops (0.036), whose slowing down begins at the slowest demonstrator's tilt back.
+    The margin was the fill network's backup where it read low; the reckoned, lead and stall stops
+    read the fill near the brim since. The networks and other rules are ehil_fill_stream_tilt's."""
+
+    name = "ehil_fill_ends_pour"
+    controller_settings = {**EhilFillStreamTilt.controller_settings, "margin": 0.0}
+
+
 METHODS: dict[str, Method] = {}
 
 
@@ -608,6 +626,7 @@ register(EhilFillLead())
 register(EhilFillLeadDagger3())
 register(EhilFillTiltBack())
 register(EhilFillStreamTilt())
+register(EhilFillEndsPour())
 
 
 def networks_of(methods) -> list[str]:
