@@ -3,9 +3,9 @@ preprocessing, the bundle's ONNX networks in ONNX Runtime on one thread, B(.) an
 EHIL, BC, EHIL with F2 on the target's view (ehil_target_view) and EHIL with the fill stop
 (ehil_fill_stop; ehil_fill_dagger, ehil_fill_paced, ehil_fill_stall, ehil_fill_reckon,
 ehil_fill_reckon_dagger2, ehil_fill_lead, ehil_fill_lead_dagger3, ehil_fill_tilt_back,
-ehil_fill_stream_tilt and ehil_fill_ends_pour run the same networks' shapes; the last is not timed), per profile, on one CPU core. Networks are
-untrained (random weights): the cost does not depend on the weights. The last line is the
-figures as JSON.
+ehil_fill_stream_tilt and ehil_fill_ends_pour run the same networks' shapes; the last is not
+timed), per profile, on one CPU core. Networks are untrained (random weights): the cost does not
+depend on the weights. The last line is the figures as JSON.
 
     python benchmarks/control_latency.py [--steps 300] [--profiles default,paper]
 

@@ -584,7 +584,6 @@ class EhilFillStreamTilt(EhilFillTiltBack):
     }
 
 
-
 class EhilFillEndsPour(EhilFillStreamTilt):
     """``ehil_fill_stream_tilt`` in which only the fill ends pouring: F1's slowing down and leaving
     are held back while the fill is read below the stop (``margin`` 0 instead of 0.05), so pouring
