@@ -394,6 +394,20 @@ evaluate:
     - 23
     - 24
     trials_per_scene: 2
+  robustness:
+    scenes:
+    - 17
+    - 18
+    - 19
+    - 20
+    - 21
+    - 22
+    - 23
+    - 24
+    perturbations:
+    - lighting
+    - camera_shift
+    trials_per_case: 5
   diagnose:
     out_dir: data/diagnose
 explain:

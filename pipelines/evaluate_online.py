@@ -1,5 +1,6 @@
 """DVC stage `evaluate_online`: the bundle's methods (deploy.methods: EHIL, BC, variants) closed loop in the pouring world from camera frames
-(success on seen/unseen scenes, adaptability, manipulability, lambda ablation), each rate
+(success on seen/unseen scenes, adaptability, manipulability, lambda ablation, robustness to a
+lighting and a camera pose no recording has), each rate
 with its trials and a 95 % interval. The networks run from a bundle exported by the same
 code as the `export` stage, with the lambda tune_lambda chose, so what is evaluated is what
 is shipped."""
@@ -18,7 +19,8 @@ from ehil.vocabulary import model_path
 
 # What `dvc metrics show` lists; per scene, per case, failures and checksums are in breakdowns/online.json.
 HEADLINE = ("trials", "lambda", "success.*.seen.rate", "success.*.unseen.rate", "success.*.overall.rate",
-            "success.*.overall.trials", "adaptability.*.*.rate", "manipulability.*.*.rate", "lambda_ablation.*.rate")
+            "success.*.overall.trials", "adaptability.*.*.rate", "manipulability.*.*.rate", "lambda_ablation.*.rate",
+            "robustness.*.*.rate")
 
 
 def per_method_runs(summary: dict, methods):

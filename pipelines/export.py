@@ -88,8 +88,8 @@ def main() -> None:
     out = Path(dep.bundle_dir)
     if out.exists():
         shutil.rmtree(out)
-    online_summary = {k: online[k] for k in ("success", "adaptability", "manipulability", "lambda_ablation", "trials")
-                      if k in online}
+    online_summary = {k: online[k] for k in ("success", "adaptability", "manipulability", "lambda_ablation",
+                                             "robustness", "trials") if k in online}
     methods = list(dep.methods)
     extra = {"git_commit": git_commit(), "data_hash": data_hash(cfg), "profile": str(cfg.profile),
              "lambda_tuning": {k: tuning[k] for k in ("lambda", "episodes", "per_scene_helps")},

@@ -287,6 +287,40 @@ def test_wilson_interval():
     assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
 
 
+def test_the_robustness_suite_runs_every_method_on_world_seeds_no_other_suite_uses(smoke_cfg):
+    import pandas as pd
+    from omegaconf import OmegaConf
+
+    from ehil.evaluation.online import plan_trials, summarise
+
+    robust = {"scenes": [17, 21], "perturbations": ["lighting", "camera_shift"], "trials_per_case": 3}
+    ev = OmegaConf.merge(smoke_cfg.evaluate, {"robustness": robust})
+    methods = ("ehil", "bc", "ehil_fill_ends_pour")
+    trials = plan_trials(ev, 8, methods=methods)
+    rob = [t for t in trials if t.suite == "robustness"]
+    assert len(rob) == 2 * 2 * 3 * len(methods)
+    same = lambda m: [(t.case, t.scene, t.seed) for t in rob if t.method == m]  # noqa: E731
+    assert same("bc") == same("ehil") == same("ehil_fill_ends_pour")  # every method, the same pours
+    for t in rob:  # the case is the perturbation, and the world gets it
+        assert t.perturbations == (t.case,) and t.options().perturbations.names() == [t.case]
+    others = {(t.scene, t.seed) for t in trials if t.suite != "robustness"}
+    assert not others & {(t.scene, t.seed) for t in rob}
+    assert [t for t in trials if t.suite != "robustness"] == plan_trials(smoke_cfg.evaluate.copy(), 8, methods=methods,
+                                                                        suites=("success", "adaptability",
+                                                                                "manipulability", "lambda"))
+    with pytest.raises(ValueError, match=r"evaluate.robustness.perturbations: unknown perturbations \['glare'\]"):
+        plan_trials(OmegaConf.merge(ev, {"robustness": {"perturbations": ["glare"]}}), 8, methods=methods)
+    with pytest.raises(ValueError, match="evaluate.robustness.trials_per_case: 21"):
+        plan_trials(OmegaConf.merge(ev, {"robustness": {"trials_per_case": 21}}), 8, methods=methods)
+    # summarised per method and perturbation, with its scenes and failures
+    records = pd.DataFrame([{"suite": t.suite, "case": t.case, "scene": t.scene, "method": t.method,
+                             "success": t.scene == 17, "failure_causes": "" if t.scene == 17 else "overflow"}
+                            for t in rob])
+    r = summarise(records)["robustness"]["ehil"]
+    assert r["lighting"]["trials"] == 6 and r["lighting"]["successes"] == 3 and r["overall"]["trials"] == 12
+    assert r["camera_shift"]["per_scene"]["21"]["rate"] == 0.0 and r["camera_shift"]["failures"]["overflow"] == 3
+
+
 # --- one object per method; lambda through reset ----------------------------------------------
 def test_lambda_is_passed_for_one_task_through_reset(tiny_bundle):
     rt = Runtime.load(tiny_bundle / "bundle")

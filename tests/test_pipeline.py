@@ -103,6 +103,13 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert set(online["adaptability"]) == set(methods) - {"bc"}  # with a graph
     assert set(online["adaptability"]["ehil"]) == {"C2", "C5"} and online["lambda_ablation"]["0.3"]["trials"] == 1
     assert online["manipulability"]["ehil"]["28@90ml"]["goal_ml"] == 90
+    # robustness: the smoke profile's scene 21 with the camera moved, every method on the same world seed
+    robust = trials[trials.suite == "robustness"]
+    assert sorted(robust.method) == sorted(methods) and robust.seed.nunique() == 1
+    assert set(robust.perturbations) == {"camera_shift"} and set(robust.scene) == {21}
+    assert not set(robust.seed) & set(trials[trials.suite != "robustness"].seed)
+    for method in methods:
+        assert online["robustness"][method]["camera_shift"]["per_scene"]["21"]["trials"] == 1
     traces = pd.read_parquet(proj / "data/online/traces.parquet")
     assert set(traces.trial_id) == set(trials.trial_id)
     assert list((proj / "data/online/videos").glob("*.mp4"))

@@ -31,5 +31,11 @@ lambda_ablation:  # closed-loop success against lambda (EHIL)
   lambdas: [0.0, 0.1, 0.2, 0.3, 0.4]
   scenes: [21, 22, 23, 24]
   trials_per_scene: 2
+robustness:  # beyond the paper: the success suite's scenes under what no recording has (ehil.sim.render):
+  # lighting: its level x0.6 or x1.35 on top of the usual 0.85-1.12, its colour's spread 0.12 instead of 0.04;
+  # camera_shift: the camera moved 1.5-2.5 cm sideways, turned 3-5 degrees and zoomed out to 0.85-0.92
+  scenes: [17, 18, 19, 20, 21, 22, 23, 24]
+  perturbations: [lighting, camera_shift]  # each a case; any of ehil.sim.world.Perturbations' names
+  trials_per_case: 5  # per scene and perturbation (1-20): world seeds seed + 100 s + 80 + t
 diagnose:  # stage diagnose: the ladder on the success suite's trials (operator, oracle EHIL rungs, EHIL, BC)
   out_dir: data/diagnose

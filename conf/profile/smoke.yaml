@@ -71,6 +71,10 @@ evaluate:
     lambdas: [0.0, 0.3]
     scenes: [21]
     trials_per_scene: 1
+  robustness:
+    scenes: [21]
+    perturbations: [camera_shift]
+    trials_per_case: 1
 explain:
   prediction:
     rehearsals: 3

@@ -4,7 +4,9 @@ Suites: ``success`` (seen scenes 17-20 and unseen 21-24, EHIL and BC on the same
 ``adaptability`` (Table IV: a target not empty at the start, C1-C4; drink or ice added during
 the pour, C5-C8), ``manipulability`` (Table V: a goal volume by s_goal; BC, which has no goal
 input, is run on the same trials to show what it does) and ``lambda`` (EHIL's success against
-lambda). Every rate comes with its number of trials and a 95 % Wilson interval.
+lambda), and ``robustness`` (beyond the paper: the success suite's scenes under a lighting and
+a camera pose no recording has). Every rate comes with its number of trials and a 95 % Wilson
+interval.
 
 The world renders at the recordings' resolution and the runtime resizes as ingest does, so
 the networks see what they were trained on; only the video compression is skipped.
@@ -34,7 +36,7 @@ from ehil.policy.constraints import limits_from_labels
 from ehil.policy.methods import get_method
 from ehil.rollout.trial import Trial, mid_state_ml, run_trial, topped_up, write_trial_video
 from ehil.sim.scenes import get_scene
-from ehil.sim.world import SPILL_CAUSES, PhysicsConfig
+from ehil.sim.world import SPILL_CAUSES, Perturbations, PhysicsConfig
 from ehil.vocabulary import CAMERA_RESOLUTION
 
 FAILURE_KINDS = (*SPILL_CAUSES, "underfill")
@@ -51,14 +53,14 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, mid - half), min(1.0, mid + half))
 
 
-SUITES = ("success", "adaptability", "manipulability", "lambda")
+SUITES = ("success", "adaptability", "manipulability", "lambda", "robustness")
 
 
 def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> list[Trial]:
     """The trials of the configured suites (``ev``: the ``evaluate`` config block) for ``methods``,
-    each method on the same trials (scenes and world seeds): success and manipulability for every
-    method, adaptability for those with a logical graph (B(.), its states), the lambda ablation
-    for the paper's EHIL."""
+    each method on the same trials (scenes and world seeds): success, manipulability and robustness
+    for every method, adaptability for those with a logical graph (B(.), its states), the lambda
+    ablation for the paper's EHIL."""
     base = int(ev.seed)
     seed = lambda scene, i: base + 100 * int(scene) + i  # noqa: E731 - the same trial for every method
     trials: list[Trial] = []
@@ -104,6 +106,21 @@ def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> lis
         for scene in la.scenes:
             for i in range(int(la.trials_per_scene)):
                 add(Trial("lambda", f"{float(lam):g}", int(scene), seed(scene, i), "ehil", lam=float(lam)))
+    r = ev.get("robustness")
+    if r is not None:  # the case is the perturbation: world seeds 80+ of each scene, which no other suite uses
+        if not 0 < int(r.trials_per_case) <= 20:
+            raise ValueError(f"evaluate.robustness.trials_per_case: {r.trials_per_case}; 1-20 "
+                             "(world seeds seed + 100 s + 80 + t stay below the next scene's)")
+        for name in r.perturbations:
+            try:  # an unknown name fails here, before any trial runs
+                Perturbations.from_names([name])
+            except ValueError as e:
+                raise ValueError(f"evaluate.robustness.perturbations: {e}") from None
+            for scene in r.scenes:
+                for i in range(int(r.trials_per_case)):
+                    for method in methods:
+                        add(Trial("robustness", str(name), int(scene), seed(scene, 80 + i), method,
+                                  perturbations=(str(name),)))
     return trials
 
 
@@ -231,7 +248,7 @@ def method_figures(summary: dict, method: str) -> dict:
     """One method's part of a ``summarise`` document, without the method in the names
     (``success.seen.rate``, ``adaptability.C2.rate``): what a per-method MLflow run carries,
     evaluate_online's child runs and a sweep's jobs alike, so their runs compare in one chart."""
-    return {k: summary[k][method] for k in ("success", "adaptability", "manipulability")
+    return {k: summary[k][method] for k in ("success", "adaptability", "manipulability", "robustness")
             if method in summary.get(k, {})}
 
 
@@ -262,6 +279,13 @@ def summarise(records: pd.DataFrame) -> dict:
     la = by("lambda")
     if len(la):
         out["lambda_ablation"] = {c: rate(g) for c, g in la.groupby("case")}
+    r = by("robustness")
+    if len(r):
+        out["robustness"] = {  # per method, per perturbation (the case), with its scenes
+            meth: {**{c: {**rate(h), "failures": failure_counts(h),
+                          "per_scene": {str(sc): rate(q) for sc, q in h.groupby("scene")}} for c, h in g.groupby("case")},
+                   "overall": rate(g)}
+            for meth, g in r.groupby("method")}
     out["trials"] = int(len(records))
     return out
 
@@ -295,8 +319,8 @@ def plot_success(records: pd.DataFrame, out: Path) -> Path:
     grid = fig.add_gridspec(2, 2, width_ratios=[1.6, 1], height_ratios=[1, 1])
     panels = ((fig.add_subplot(grid[0, 0]), ["success"], "success (Table II)"),
               (fig.add_subplot(grid[0, 1]), ["lambda"], "EHIL success vs lambda"),
-              (fig.add_subplot(grid[1, :]), ["adaptability", "manipulability"],
-               "adaptability (Table IV) + manipulability (Table V)"))
+              (fig.add_subplot(grid[1, :]), ["adaptability", "manipulability", "robustness"],
+               "adaptability (Table IV) + manipulability (Table V) + robustness (lighting, camera pose)"))
     for ax, suites, title in panels:
         t = table[table.suite.isin(suites)]
         labels = list(dict.fromkeys(str(c) for c in t.case))
