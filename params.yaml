@@ -278,6 +278,13 @@ train:
       - initial
       - drink
       - ice
+    augment:
+      camera:
+        rotate_deg: 5
+        zoom:
+        - 0.85
+        - 1.05
+        shift: 0.15
 trainer:
   _target_: lightning.Trainer
   accelerator: cpu

@@ -139,6 +139,26 @@ def test_the_fill_networks_channel_order_augmentation_permutes_colours_and_leave
     assert "permute_channels" not in train_cfg.train.augment
 
 
+def test_the_camera_pose_augmentation_moves_turns_and_zooms_the_picture(train_cfg):
+    from ehil.training.data import camera_pose
+
+    x = torch.zeros(3, 40, 60)
+    x[:, 16:24, 26:34] = 1.0  # an 8x8 square in the middle
+    assert torch.allclose(camera_pose(x, {}), x, atol=1e-6)  # no setting: the same picture
+    torch.manual_seed(0)
+    moved = [camera_pose(x, {"shift": 0.2}) for _ in range(20)]
+    centres = [(m[0].sum(0) * torch.arange(60)).sum() / m[0].sum() for m in moved]
+    assert max(centres) - min(centres) > 6  # moved sideways by up to a fifth of each way ...
+    assert all(abs(float(m[0].sum()) - 64) < 1 for m in moved)  # ... the square whole, not resized
+    assert float(camera_pose(x, {"zoom": [0.8, 0.8]})[0].sum()) == pytest.approx(64 * 0.64, rel=0.05)  # zoomed out
+    turned = camera_pose(x, {"rotate_deg": 45, "zoom": [1.0, 1.0]})  # some angle up to 45 degrees: still a square
+    assert float(turned[0].sum()) == pytest.approx(64, rel=0.05) and float(turned[0, 20, 30]) == pytest.approx(1.0)
+    # Only train_fill_dagger3 reads it (train.fill_dagger3.augment), on top of the fill network's augmentation.
+    camera = OmegaConf.to_container(train_cfg.train.fill_dagger3.augment.camera)
+    assert stages.round_augment(train_cfg, "fill_dagger3") == {**stages.fill_augment(train_cfg), "camera": camera}
+    assert "camera" not in stages.round_augment(train_cfg, "fill_dagger2") and "camera" not in stages.fill_augment(train_cfg)
+
+
 def test_a_restored_training_keeps_every_epochs_curves(train_cfg, tmp_path):
     from ehil.training.cli import curve_series
 

@@ -78,3 +78,10 @@ fill_dagger3:  # stages aggregate_fill3 and train_fill_dagger3: a third round (m
     # seed): an empty target; one not empty at the start (in state 2..N-3); drink, or ice, added at state
     # 2..4 lifting the level one or two states. Rounds 1 and 2 poured into empty targets alone.
     situations: [empty, initial, drink, ice]
+  augment:  # on top of train.fill.augment, for round 3's training alone
+    # Another camera pose: a camera bumped or remounted turns a few degrees and moves a few centimetres,
+    # and a network trained at one pose reads the fill line's height in pixels (ehil.training.data.
+    # camera_pose). The robustness suite's camera_shift (ehil.sim.render) turns the camera 3-5 degrees,
+    # moves it 1.5-2.5 cm (about a fifth of the target's view) and zooms to 0.85-0.92; here up to 5
+    # degrees, 0.85-1.05 and 0.15 of the view each way.
+    camera: {rotate_deg: 5, zoom: [0.85, 1.05], shift: 0.15}

@@ -7,12 +7,14 @@ picture); evaluation uses every frame.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import lightning as L
 import numpy as np
 import pandas as pd
 import torch
+import torch.nn.functional as F
 from torch.utils.data import ConcatDataset, DataLoader, Dataset
 
 from ehil.data.ingest import load_frames
@@ -48,11 +50,32 @@ class FrameDataset(Dataset):
             x = ((x - m) * c + m) * b
             if a.get("color", 0):  # per-channel gain: the world's lighting tint varies per episode
                 x = x * (1.0 + (torch.rand(3, 1, 1) * 2 - 1) * a["color"])
+            if a.get("camera"):
+                x = camera_pose(x, a["camera"])
             s = int(a.get("shift_px", 0))
             if s:
                 dy, dx = torch.randint(-s, s + 1, (2,)).tolist()
                 x = torch.roll(x, (dy, dx), dims=(1, 2))
         return normalise(x), self.targets[i]
+
+
+def camera_pose(x: torch.Tensor, c: dict) -> torch.Tensor:
+    """The frame as another camera pose would see it: turned by up to ``rotate_deg``, zoomed by a
+    factor in ``zoom`` and moved by up to ``shift`` of the frame's width and height, drawn
+    uniformly (torch's generator). Border pixels fill what comes into view. A camera bumped or
+    remounted turns a few degrees and moves a few centimetres; a network trained at one pose reads
+    the fill line's height in pixels, so it reads another pose's fill wrong."""
+    h, w = x.shape[-2:]
+    u = lambda lo, hi: lo + float(torch.rand(())) * (hi - lo)  # noqa: E731
+    ang = math.radians(u(-1.0, 1.0) * float(c.get("rotate_deg", 0.0)))
+    z = u(*map(float, c.get("zoom", (1.0, 1.0))))
+    sh = float(c.get("shift", 0.0))
+    tx, ty = u(-sh, sh) * 2, u(-sh, sh) * 2  # in grid units: the frame spans -1..1
+    cos, sin = math.cos(ang) / z, math.sin(ang) / z
+    # in pixels: input = R(ang) output / z; in the grid's units each axis is scaled by its own size
+    theta = torch.tensor([[cos, -sin * h / w, tx], [sin * w / h, cos, ty]], dtype=x.dtype)
+    grid = F.affine_grid(theta[None], [1, *x.shape], align_corners=False)
+    return F.grid_sample(x[None], grid, mode="bilinear", padding_mode="border", align_corners=False)[0]
 
 
 class PouringDataModule(L.LightningDataModule):

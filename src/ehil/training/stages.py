@@ -245,6 +245,12 @@ def fill_augment(cfg) -> dict:
     return {**to_dict(cfg.train.augment), **to_dict(cfg.train.fill.get("augment") or {})}
 
 
+def round_augment(cfg, network: str) -> dict:
+    """A round of aggregation's augmentation: the fill network's (``fill_augment``) and the round's
+    own (``train.<network>.augment``), where it has one."""
+    return {**fill_augment(cfg), **to_dict(cfg.train[network].get("augment") or {})}
+
+
 @seeded
 def train_fill(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
     """The fill network of method ehil_fill_stop: V / V_all of the target from its view, the trunk
@@ -292,7 +298,7 @@ def _train_fill_round(cfg, network: str, data_hash: str, run_id: str | None, fas
     net.train()  # io.load gives it in eval mode, and Lightning keeps the mode it finds (batch norm's statistics)
     t = cfg.train
     data = PouringDataModule(dataset, paths(cfg)["labels"], "fill", t.batch_size, t.num_workers, int(f.frame_stride),
-                             fill_augment(cfg), None, int(cfg.seed), aggregated_dirs=folders)
+                             round_augment(cfg, network), None, int(cfg.seed), aggregated_dirs=folders)
     module = FillModule(net, float(d.lr), float(t.weight_decay), str(t.lr_schedule), float(f.top_fill),
                         float(f.top_weight))
     # The rollouts are part of what it read: new ones (another fill network's) start a new run.
@@ -336,7 +342,10 @@ def train_fill_dagger3(cfg, data_hash: str = "", run_id: str | None = None, fast
     trained on the demonstrations' frames and on all three rounds' frames, the third round's being
     the states ehil_fill_lead visited on round 2's network in Table IV's situations as well (stage
     aggregate_fill3): a target not empty at the start, drink or ice added while it pours. The
-    earlier rounds and the demonstrations poured into empty targets alone."""
+    earlier rounds and the demonstrations poured into empty targets alone. It alone trains on
+    other camera poses too (``train.fill_dagger3.augment.camera``): on the robustness suite's
+    camera_shift pours the network trained without them read the fill with a spread of 0.08-0.12
+    (0.02-0.03 with the lighting changed), and the shipped variant poured 24 of 40."""
     return _train_fill_round(cfg, "fill_dagger3", data_hash, run_id, fast_dev_run)
 
 
