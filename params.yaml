@@ -146,6 +146,8 @@ train:
   lr_schedule: cosine
   weight_decay: 0.0
   num_workers: 0
+  memory_format: contiguous
+  gpu_precision: null
   frame_stride: 8
   augment:
     brightness: 0.2

@@ -1,6 +1,6 @@
 """Every numeric library at one instruction set (ehil.cpu_dispatch): which switches a CPU gets, that
 a user's own setting wins, and that the libraries of a process that imports ehil first run the
-AVX2 kernels (torch's are not pinned: ehil.cpu_dispatch.PINS says why)."""
+AVX2 kernels, torch's included."""
 
 import json
 import os
@@ -56,8 +56,9 @@ CHECK = """
 import json, sys
 import ehil
 from ehil import cpu_dispatch
-import cv2, numpy
-print(json.dumps({"ipp": cv2.ipp.getIppVersion(), "describe": cpu_dispatch.describe()}))
+import cv2, numpy, torch
+print(json.dumps({"ipp": cv2.ipp.getIppVersion(), "describe": cpu_dispatch.describe(),
+                  "aten": torch.backends.cpu.get_cpu_capability()}))
 """
 
 
@@ -69,7 +70,7 @@ def test_a_process_that_imports_ehil_first_runs_the_avx2_kernels():
     res = subprocess.run([sys.executable, "-c", CHECK], capture_output=True, text=True, env=env, timeout=120, check=False)
     assert res.returncode == 0, res.stderr[-2000:]
     got = json.loads(res.stdout)
-    assert "AVX2" in got["ipp"] and got["describe"] == "avx2"
+    assert "AVX2" in got["ipp"] and got["describe"] == "avx2" and got["aten"] == "AVX2"
     assert "OPENCV:" not in res.stderr  # no feature named that this CPU lacks
     # a user's own choice reaches the library
     res = subprocess.run([sys.executable, "-c", CHECK], capture_output=True, text=True, timeout=120, check=False,

@@ -193,3 +193,41 @@ def test_the_epochs_a_checkpoint_restored_are_logged_to_the_new_run(tmp_path):
     assert got == [(9, 2.0), (19, 1.0), (29, pytest.approx(2.0 / 3))]
     assert sorted(m.value for m in client.get_metric_history(run.info.run_id, "epoch")) == [0.0, 1.0, 2.0]
     assert "lr-Adam" not in client.get_run(run.info.run_id).data.metrics  # only what the curves draw
+
+
+def test_the_memory_format_and_gpu_precision_keys_leave_the_cpu_default_and_its_checkpoints(train_cfg, monkeypatch):
+    bare = OmegaConf.create(OmegaConf.to_container(train_cfg))
+    del bare.train["memory_format"], bare.train["gpu_precision"]
+    # At their defaults the keys train as before they existed, and resume the same checkpoints.
+    assert stages.run_key(train_cfg, "train_state", "d") == stages.run_key(bare, "train_state", "d")
+    nhwc = OmegaConf.merge(train_cfg, {"train": {"memory_format": "channels_last"}})
+    assert stages.run_key(nhwc, "train_state", "d") != stages.run_key(train_cfg, "train_state", "d")
+    with pytest.raises(ValueError, match=r"train.memory_format: 'nchw' is not one of"):
+        stages.memory_format(OmegaConf.merge(train_cfg, {"train": {"memory_format": "nchw"}}))
+    # The GPU precision applies where a CUDA GPU trains, never on the CPU.
+    amp = OmegaConf.merge(train_cfg, {"train": {"gpu_precision": "bf16-mixed"}, "trainer": {"accelerator": "auto"}})
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert stages.precision(amp) == {} and not stages.on_cuda(amp)
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    assert stages.precision(amp) == {"precision": "bf16-mixed"} and stages.on_cuda(amp)
+    assert stages.precision(OmegaConf.merge(amp, {"trainer": {"accelerator": "cpu"}})) == {}
+    assert stages.precision(train_cfg) == {}
+
+
+def test_a_channels_last_training_is_the_contiguous_one_to_rounding(train_cfg):
+    nets = {}
+    for fmt in ("contiguous", "channels_last"):
+        cfg = OmegaConf.merge(train_cfg, {"train": {"checkpoints_dir": f"{train_cfg.train.checkpoints_dir}_{fmt}",
+                                                    "out_dir": f"{train_cfg.train.out_dir}_{fmt}",
+                                                    "memory_format": fmt, "epochs": {"phase": 3}}})
+        net, trainer, path = stages.train_phase(cfg)
+        assert trainer.global_step >= 3
+        convs = [m.weight for m in net.modules() if isinstance(m, torch.nn.Conv2d)]
+        assert convs and all(w.is_contiguous(memory_format=getattr(torch, fmt if fmt == "channels_last"
+                                                                   else "contiguous_format")) for w in convs)
+        nets[fmt] = io.load(path)[0].state_dict()
+    a, b = nets["contiguous"], nets["channels_last"]
+    assert a.keys() == b.keys()
+    # The kernels sum in another order: the same network, not the same bits.
+    for k in a:
+        assert torch.allclose(a[k].float(), b[k].float(), rtol=1e-3, atol=1e-4), k

@@ -6,6 +6,13 @@ lr: 1.0e-3
 lr_schedule: cosine  # or constant (the paper)
 weight_decay: 0.0
 num_workers: 0
+# The layout of images in memory while training: contiguous (NCHW, torch's default) or channels_last
+# (NHWC). The two sum in another order, so they train other networks; benchmarks/channels_last.py
+# measures their speed on this machine.
+memory_format: contiguous
+# Lightning's precision where the training runs on a CUDA GPU (trainer.accelerator auto or gpu and
+# one is there); null keeps trainer.precision. CPUs always train at trainer.precision.
+gpu_precision: null
 frame_stride: 8  # train on every 8th frame: neighbouring frames of a pour are nearly the same picture
 augment:  # the world's per-episode nuisances: lighting level and tint, camera pose
   brightness: 0.2

@@ -1,5 +1,5 @@
-"""One instruction set for numpy, OpenBLAS and OpenCV, so that `dvc repro` gives the same bytes on any
-x86-64 machine with AVX2 and FMA (issue 12: the same trials must give the same figures).
+"""One instruction set for numpy, OpenBLAS, OpenCV and torch, so that `dvc repro` gives the same bytes on
+any x86-64 machine with AVX2 and FMA (issue 12: the same trials must give the same figures).
 
 numpy, OpenCV (its own kernels and Intel IPP's), OpenBLAS, MKL, oneDNN and ATen each choose their
 kernels by the CPU they find, and kernels for different instruction sets round differently. Seen
@@ -11,14 +11,16 @@ picks AVX-512 kernels in all of these libraries. A run of every stage from scrat
 library versions nobody recorded, and trained another F1 from them: hence these switches, the
 versions in ``constraints.txt``, and both in every MLflow run's tags (``ehil.tracking``).
 
-``pin()`` sets the switches of numpy, OpenBLAS and OpenCV to AVX2 (where the user has not set
-them), before they are imported: ``ehil/__init__.py`` calls it, so a stage's process and every
-worker it spawns (they inherit the environment) run their AVX2 kernels. On a machine whose best is
-AVX2 they change nothing (checked on that EPYC: episodes recorded again, and F1 retrained, the same
-bytes as without them); on one with AVX-512 they give up its wider kernels. Not covered: torch's
-kernels (see PINS), ONNX Runtime's MLAS kernels, which have no switch (the closed loop's networks
-run in it), and the thread count (2 here), which splits reductions. ``EHIL_CPU_DISPATCH=native``
-leaves every library to choose.
+``pin()`` sets the switches of numpy, OpenBLAS, OpenCV and torch (ATen, oneDNN, MKL) to AVX2 (where
+the user has not set them), before they are imported: ``ehil/__init__.py`` calls it, so a stage's
+process and every worker it spawns (they inherit the environment) run their AVX2 kernels. On a
+machine whose best is AVX2 they change nothing (checked on that EPYC: episodes recorded again, and
+F1 retrained, the same bytes as without numpy's, OpenBLAS's and OpenCV's switches); on one with
+AVX-512 they give up its wider kernels. On an AMD EPYC with AVX-512 (2026-12-19) the data stages
+came out as the committed run's with those three alone, and F1 came out another network; with
+torch's three switches too, F1 trained to the committed bytes. Not covered: ONNX Runtime's MLAS
+kernels, which have no switch (the closed loop's networks run in it), and the thread count (2
+here), which splits reductions. ``EHIL_CPU_DISPATCH=native`` leaves every library to choose.
 """
 
 from __future__ import annotations
@@ -31,13 +33,17 @@ from pathlib import Path
 # Set to "native" to leave every library its own choice (faster on AVX-512, other low bits).
 SWITCH = "EHIL_CPU_DISPATCH"
 # Each library's switch, at AVX2 (their documented environment variables).
-# torch's (ATEN_CPU_CAPABILITY, ONEDNN_MAX_CPU_ISA, MKL_CBWR) are not among them: set to AVX2 on
-# the AMD EPYC, they trained another F3 than without them (F1 the same bytes), so they are not a
-# no-op there, and the committed networks were trained without them.
 PINS = {
     "OPENBLAS_CORETYPE": "Haswell",  # numpy's matrix products (OpenBLAS's AVX2 kernels)
     "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",  # numpy's dispatch above AVX2
     "OPENCV_IPP": "avx2",  # the IPP kernels inside OpenCV
+    # torch's: ATen's vectorised kernels, oneDNN's convolutions, MKL's matrix products. MKL's is
+    # MKL_ENABLE_INSTRUCTIONS (the highest instruction set it may dispatch to), not MKL_CBWR: CBWR
+    # also fixes MKL's code path on any CPU, and with it (and the other two) the AVX2 EPYC trained
+    # another F3 than without them, so it is not a no-op on an AVX2 machine.
+    "ATEN_CPU_CAPABILITY": "avx2",
+    "ONEDNN_MAX_CPU_ISA": "AVX2",
+    "MKL_ENABLE_INSTRUCTIONS": "AVX2",
 }
 # OpenCV's dispatched targets above AVX2 (its build's list) and the CPU flags each needs: a target
 # is named in OPENCV_CPU_DISABLE only where the CPU has it (OpenCV warns about the others).
@@ -46,7 +52,7 @@ OPENCV_ABOVE_AVX2 = {
     "AVX512-SKX": ("avx512f", "avx512cd", "avx512bw", "avx512dq", "avx512vl"),
     "AVX512-CLX": ("avx512f", "avx512cd", "avx512bw", "avx512dq", "avx512vl", "avx512_vnni"),
 }
-LIBRARIES = ("numpy", "cv2")  # the ones that read their switch when first imported
+LIBRARIES = ("numpy", "cv2", "torch")  # the ones that read their switch when first imported
 
 _state: dict = {}
 

@@ -81,10 +81,11 @@ def camera_pose(x: torch.Tensor, c: dict) -> torch.Tensor:
 class PouringDataModule(L.LightningDataModule):
     def __init__(self, dataset_dir, labels_dir, target: str, batch_size: int = 64, num_workers: int = 0,
                  frame_stride: int = 1, augment: dict | None = None, phases=None, seed: int = 0,
-                 val_split: str = "test", horizon_frames: int = 0, aggregated_dirs=()):
+                 val_split: str = "test", horizon_frames: int = 0, aggregated_dirs=(), pin_memory: bool = False):
         """``aggregated_dirs``: folders of frames a controller visited in the world, one per round of
         aggregation (``ehil.evaluation.aggregate``: frames.npy and index.parquet with a ``target``
-        column), each added to the training split whole, in order."""
+        column), each added to the training split whole, in order. ``pin_memory``: batches in
+        page-locked memory, which a CUDA GPU copies from faster (``ehil.training.stages.on_cuda``)."""
         super().__init__()
         if target not in TARGETS:
             raise ValueError(f"target {target!r} is not one of {TARGETS}")
@@ -98,6 +99,7 @@ class PouringDataModule(L.LightningDataModule):
         self.val_split = val_split
         self.horizon_frames = int(horizon_frames)
         self.aggregated_dirs = [Path(d) for d in aggregated_dirs]
+        self.pin_memory = bool(pin_memory)
         # The shuffling order: one generator for the whole training, so a resumed run can restore it.
         self.generator = torch.Generator().manual_seed(self.seed)
 
@@ -145,7 +147,8 @@ class PouringDataModule(L.LightningDataModule):
 
     def train_dataloader(self):
         return DataLoader(self.train_set, self.batch_size, shuffle=True, num_workers=self.num_workers,
-                          generator=self.generator, drop_last=len(self.train_set) > self.batch_size)
+                          generator=self.generator, drop_last=len(self.train_set) > self.batch_size,
+                          pin_memory=self.pin_memory)
 
     def val_dataloader(self):
-        return DataLoader(self.val_set, 256, shuffle=False, num_workers=self.num_workers)
+        return DataLoader(self.val_set, 256, shuffle=False, num_workers=self.num_workers, pin_memory=self.pin_memory)

@@ -26,14 +26,23 @@ class _SupervisedModule(L.LightningModule):
         self.net = net
         self.lr, self.weight_decay, self.schedule = lr, weight_decay, schedule
 
+    # The layout of image batches; ehil.training.stages.fit sets channels_last where train.memory_format says so.
+    memory_format = torch.contiguous_format
+
+    def _formatted(self, batch):
+        x, y = batch
+        if x.dim() == 4 and self.memory_format is not torch.contiguous_format:
+            x = x.contiguous(memory_format=self.memory_format)
+        return x, y
+
     def _log(self, name: str, value, n: int, prog_bar: bool = True) -> None:
         self.log(name, value, on_step=False, on_epoch=True, prog_bar=prog_bar, batch_size=n)
 
     def training_step(self, batch, _):
-        return self._step(batch, "train")
+        return self._step(self._formatted(batch), "train")
 
     def validation_step(self, batch, _):
-        self._step(batch, "val")
+        self._step(self._formatted(batch), "val")
 
     def configure_optimizers(self):
         return adam(self)

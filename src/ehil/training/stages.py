@@ -67,6 +67,9 @@ def run_key(cfg, stage: str, data_hash: str) -> str:
     for key, readers in OWN_SETTINGS.items():  # a network's own settings: in its trainings' keys alone
         if stage not in readers:
             relevant.get("train", {}).pop(key, None)
+    for key, default in TRAIN_DEFAULTS.items():  # settings added since: at their default, the keys are as before
+        if relevant["train"].get(key, default) == default:
+            relevant["train"].pop(key, None)
     epochs = relevant["train"].pop("epochs", {}) or {}
     relevant["train"]["epochs"] = epochs.get(stage.removeprefix("train_"))  # not the other hierarchies'
     relevant["seed"] = cfg.seed
@@ -82,6 +85,29 @@ OWN_SETTINGS = {"fill": ("train_fill", "train_fill_dagger", "train_fill_dagger2"
                 "fill_dagger3": ("train_fill_dagger3",)}
 
 
+# train.<key>: the value that trains as the code did before the key existed (run_key leaves it out there)
+TRAIN_DEFAULTS = {"memory_format": "contiguous", "gpu_precision": None}
+MEMORY_FORMATS = {"contiguous": torch.contiguous_format, "channels_last": torch.channels_last}
+
+
+def on_cuda(cfg) -> bool:
+    """Whether the configured Trainer trains on a CUDA GPU: its accelerator allows one and one is there."""
+    return str(cfg.trainer.get("accelerator", "cpu")) in ("auto", "gpu", "cuda") and torch.cuda.is_available()
+
+
+def memory_format(cfg) -> torch.memory_format:
+    name = str(cfg.train.get("memory_format", "contiguous"))
+    if name not in MEMORY_FORMATS:
+        raise ValueError(f"train.memory_format: {name!r} is not one of {tuple(MEMORY_FORMATS)}")
+    return MEMORY_FORMATS[name]
+
+
+def precision(cfg) -> dict:
+    """The Trainer's precision where it is not ``trainer.precision``: ``train.gpu_precision`` on a CUDA GPU."""
+    gpu_precision = cfg.train.get("gpu_precision")
+    return {"precision": str(gpu_precision)} if gpu_precision and on_cuda(cfg) else {}
+
+
 def bc_horizon_frames(cfg) -> int:
     return int(round(float(cfg.train.bc_horizon_s) * int(cfg.data.ingest.fps)))
 
@@ -93,7 +119,7 @@ def datamodule(cfg, target: str, phases=None, augment: bool = True, dataset=None
     return PouringDataModule(p["dataset"] if dataset is None else dataset, p["labels"], target, t.batch_size,
                              t.num_workers, t.frame_stride,
                              to_dict(t.augment) if augment else None, phases, int(cfg.seed),
-                             horizon_frames=bc_horizon_frames(cfg))
+                             horizon_frames=bc_horizon_frames(cfg), pin_memory=on_cuda(cfg))
 
 
 class ResumeExactly(L.Callback):
@@ -171,9 +197,13 @@ def fit(cfg, stage: str, module: L.LightningModule, data, epochs: int, data_hash
         from lightning.pytorch.loggers import MLFlowLogger
 
         logger = MLFlowLogger(tracking_uri=tracking_uri(), run_id=run_id, experiment_name=cfg.mlflow.experiment)
+    fmt = memory_format(cfg)
+    if fmt is not torch.contiguous_format:  # the weights, and each batch as it arrives (the module's hook)
+        module.net.to(memory_format=fmt)
+        module.memory_format = fmt
     trainer = instantiate(cfg.trainer, max_epochs=int(epochs), callbacks=callbacks, logger=logger,
                           default_root_dir=str(ckpt_dir), fast_dev_run=fast_dev_run,
-                          enable_checkpointing=not fast_dev_run)
+                          enable_checkpointing=not fast_dev_run, **precision(cfg))
     last = ckpt_dir / "last.ckpt"
     kwargs = {"datamodule": data} if isinstance(data, L.LightningDataModule) else {
         "train_dataloaders": data[0], "val_dataloaders": data[1]}
@@ -270,7 +300,7 @@ def train_fill(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run
     net.trunk.load_state_dict(init.trunk.state_dict())
     t = cfg.train
     data = PouringDataModule(dataset, paths(cfg)["labels"], "fill", t.batch_size, t.num_workers, int(f.frame_stride),
-                             fill_augment(cfg), None, int(cfg.seed))
+                             fill_augment(cfg), None, int(cfg.seed), pin_memory=on_cuda(cfg))
     module = FillModule(net, float(f.lr), float(t.weight_decay), str(t.lr_schedule), float(f.top_fill),
                         float(f.top_weight))
     trainer = fit(cfg, "train_fill", module, data, t.epochs.fill, data_hash, run_id, fast_dev_run)
@@ -298,7 +328,8 @@ def _train_fill_round(cfg, network: str, data_hash: str, run_id: str | None, fas
     net.train()  # io.load gives it in eval mode, and Lightning keeps the mode it finds (batch norm's statistics)
     t = cfg.train
     data = PouringDataModule(dataset, paths(cfg)["labels"], "fill", t.batch_size, t.num_workers, int(f.frame_stride),
-                             round_augment(cfg, network), None, int(cfg.seed), aggregated_dirs=folders)
+                             round_augment(cfg, network), None, int(cfg.seed), aggregated_dirs=folders,
+                             pin_memory=on_cuda(cfg))
     module = FillModule(net, float(d.lr), float(t.weight_decay), str(t.lr_schedule), float(f.top_fill),
                         float(f.top_weight))
     # The rollouts are part of what it read: new ones (another fill network's) start a new run.
@@ -366,8 +397,9 @@ def train_action(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_r
     xtr, ytr = action_features(cfg, state_net, "train", 1)
     xva, yva = action_features(cfg, state_net, "test", 1)
     g = torch.Generator().manual_seed(int(cfg.seed))
-    loaders = (DataLoader(TensorDataset(xtr, ytr), int(cfg.train.batch_size), shuffle=True, generator=g),
-               DataLoader(TensorDataset(xva, yva), 1024))
+    pin = on_cuda(cfg)
+    loaders = (DataLoader(TensorDataset(xtr, ytr), int(cfg.train.batch_size), shuffle=True, generator=g, pin_memory=pin),
+               DataLoader(TensorDataset(xva, yva), 1024, pin_memory=pin))
     net = io.build("action", to_dict(cfg.model), n, in_features=state_net.embed_features)
     module = RegressionModule(net, float(cfg.train.lr), OMEGA_SCALE, float(cfg.train.weight_decay), str(cfg.train.lr_schedule))
     trainer = fit(cfg, "train_action", module, loaders, cfg.train.epochs.action, data_hash, run_id, fast_dev_run,
