@@ -53,7 +53,7 @@ def _train(kind: str, channels_last: bool, profile: str, steps: int, out) -> Non
         opt.zero_grad()
         loss.backward()
         opt.step()
-        losses.append(float(loss))
+        losses.append(float(loss.detach()))
     out.put({"images_per_s": batch * steps / (time.perf_counter() - t0), "losses": losses})
 
 
