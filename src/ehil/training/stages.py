@@ -198,7 +198,7 @@ def fit(cfg, stage: str, module: L.LightningModule, data, epochs: int, data_hash
 
         logger = MLFlowLogger(tracking_uri=tracking_uri(), run_id=run_id, experiment_name=cfg.mlflow.experiment)
     fmt = memory_format(cfg)
-    if fmt is not torch.contiguous_format:  # the weights, and each batch as it arrives (the module's hook)
+    if fmt is not torch.contiguous_format:  # the weights here, each image batch in the module's steps
         module.net.to(memory_format=fmt)
         module.memory_format = fmt
     trainer = instantiate(cfg.trainer, max_epochs=int(epochs), callbacks=callbacks, logger=logger,
