@@ -4,8 +4,8 @@
 
 Each network of the profile (F1, F2, BC and the fill network, at the profile's training input
 and batch) is built twice from the same seed, once in each format, and both take the same
-``--steps`` Adam steps on the same random batches. Each step runs in a child process of its own
-format's run, so a crash (a signal in a native kernel) is counted, not fatal to the benchmark.
+``--steps`` Adam steps on the same random batches. Each run is a child process of its own, so a
+crash (a signal in a native kernel) is counted, not fatal to the benchmark.
 It prints, per network and format, images per second and whether the run finished, and the
 largest difference between the two formats' losses over the steps (the kernels sum in another
 order, so small, not zero). The last line is the figures as JSON.
