@@ -18,8 +18,8 @@ machine whose best is AVX2 they change nothing (checked on that EPYC: episodes r
 F1 retrained, the same bytes as without numpy's, OpenBLAS's and OpenCV's switches); on one with
 AVX-512 they give up its wider kernels. On an AMD EPYC with AVX-512 (2026-12-19) the data stages
 came out as the committed run's with those three alone, and F1 came out another network; with
-torch's three switches too, F1 trained to the committed bytes (of the three, oneDNN's moved F1; F3
-was not retrained with each left out). Not covered: ONNX Runtime's MLAS
+torch's three switches too, F1 trained to the committed bytes (of the three, oneDNN's moved F1; with
+ATen's or MKL's left out, F1 and F3 were the same bytes). Not covered: ONNX Runtime's MLAS
 kernels, which have no switch (the closed loop's networks run in it), and the thread count (2
 here), which splits reductions. ``EHIL_CPU_DISPATCH=native`` leaves every library to choose.
 """
