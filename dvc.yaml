@@ -1,4 +1,6 @@
-# The default pipeline: `dvc repro`. `dvc dag` draws it.
+# The product: `dvc repro` runs what a user needs, from recordings to an explained, signed bundle
+# (`dvc dag` draws it). What exists to decide the design (the diagnosis ladder, the world's
+# failure modes) is the laboratory's pipeline, research/dvc.yaml (docs/laboratory.md).
 # Each stage is one script in pipelines/ wiring params.yaml to library calls. Its deps are the
 # code that script can import (tests/test_architecture.py checks it) and the data it reads;
 # its params are the keys it reads.
@@ -27,34 +29,6 @@ stages:
       - ${data.episodes.out_dir}
     metrics:
       - metrics/episodes.json:
-          cache: false
-
-  world_failure_modes:
-    cmd: python pipelines/world_failure_modes.py
-    deps:
-      - pipelines/world_failure_modes.py
-      - src/ehil/__init__.py
-      - src/ehil/cpu_dispatch.py
-      - src/ehil/config.py
-      - src/ehil/tracking.py
-      - src/ehil/vocabulary
-      - src/ehil/sim/__init__.py
-      - src/ehil/sim/geometry.py
-      - src/ehil/sim/record.py
-      - src/ehil/sim/render.py
-      - src/ehil/sim/scenes.py
-      - src/ehil/sim/teleop.py
-      - src/ehil/sim/world.py
-      - src/ehil/sim/failure_modes.py
-    params:
-      - seed
-      - world
-    outs:
-      - breakdowns/world_failure_modes.json:  # the whole document; metrics/world_failure_modes.json holds its headline
-          cache: false
-      - plots/world_failure_modes.png
-    metrics:
-      - metrics/world_failure_modes.json:
           cache: false
 
   ingest:
@@ -321,6 +295,7 @@ stages:
       - src/ehil/policy
       - src/ehil/evaluation/__init__.py
       - src/ehil/evaluation/offline.py
+      - conf/method  # every preset: each fill network it names is evaluated
       - ${data.ingest.out_dir}
       - ${data.label.out_dir}
       - ${train.out_dir}/phase
@@ -432,6 +407,7 @@ stages:
       - src/ehil/evaluation/aggregate.py
       - src/ehil/evaluation/online.py
       - src/ehil/evaluation/lambda_tuning.py
+      - conf/method/ehil_fill_stop.yaml  # the preset this round rolls out (its rollouts.method)
       - ${data.label.out_dir}
       - ${train.out_dir}/phase
       - ${train.out_dir}/state
@@ -518,6 +494,7 @@ stages:
       - src/ehil/evaluation/aggregate.py
       - src/ehil/evaluation/online.py
       - src/ehil/evaluation/lambda_tuning.py
+      - conf/method/ehil_fill_reckon.yaml  # the preset this round rolls out (its rollouts.method)
       - ${data.label.out_dir}
       - ${train.out_dir}/phase
       - ${train.out_dir}/state
@@ -606,6 +583,7 @@ stages:
       - src/ehil/evaluation/aggregate.py
       - src/ehil/evaluation/online.py
       - src/ehil/evaluation/lambda_tuning.py
+      - conf/method/ehil_fill_lead.yaml  # the preset this round rolls out (its rollouts.method)
       - ${data.label.out_dir}
       - ${train.out_dir}/phase
       - ${train.out_dir}/state
@@ -706,6 +684,7 @@ stages:
       - ${train.out_dir}/fill_dagger3
       - ${train.out_dir}/lambda.json
     params:
+      - method  # the shipped method's rules (conf/method/ehil_fill_ends_pour.yaml, as composed)
       - world
       - deploy.alpha_quantile
       - deploy.methods
@@ -760,6 +739,7 @@ stages:
       - breakdowns/offline.json
       - breakdowns/online.json
     params:
+      - method  # the shipped method's rules (conf/method/ehil_fill_ends_pour.yaml, as composed)
       - profile
       - deploy.alpha_quantile
       - deploy.methods
@@ -808,6 +788,7 @@ stages:
       - ${evaluate.out_dir}
       - plots/offline_predictions.parquet  # criterion 4's tolerance: F2 on the demonstrations held out
     params:
+      - method  # the shipped method's rules (conf/method/ehil_fill_ends_pour.yaml, as composed)
       - seed
       - explain
       - world
@@ -821,76 +802,12 @@ stages:
       - metrics/explain.json:
           cache: false
 
-  diagnose:
-    cmd: python pipelines/diagnose.py
-    deps:
-      - pipelines/diagnose.py
-      - src/ehil/__init__.py
-      - src/ehil/cpu_dispatch.py
-      - src/ehil/config.py
-      - src/ehil/tracking.py
-      - src/ehil/vocabulary
-      - src/ehil/plotting.py
-      - src/ehil/data/__init__.py
-      - src/ehil/data/ingest.py
-      - src/ehil/data/label.py
-      - src/ehil/models
-      - src/ehil/policy
-      - src/ehil/deploy/__init__.py
-      - src/ehil/deploy/bundle.py
-      - src/ehil/deploy/export.py
-      - src/ehil/deploy/runtime.py
-      - src/ehil/rollout
-      - src/ehil/sim/__init__.py
-      - src/ehil/sim/geometry.py
-      - src/ehil/sim/record.py
-      - src/ehil/sim/render.py
-      - src/ehil/sim/scenes.py
-      - src/ehil/sim/teleop.py
-      - src/ehil/sim/world.py
-      - src/ehil/evaluation/__init__.py
-      - src/ehil/evaluation/online.py
-      - src/ehil/evaluation/lambda_tuning.py
-      - src/ehil/evaluation/diagnose.py
-      - ${data.ingest.out_dir}
-      - ${data.label.out_dir}
-      - ${train.out_dir}/phase
-      - ${train.out_dir}/state
-      - ${train.out_dir}/action
-      - ${train.out_dir}/lambda.json
-      - ${evaluate.out_dir}
-      - plots/offline_predictions.parquet
-    params:
-      - seed
-      - world
-      - deploy.alpha_quantile
-      - evaluate  # the success suite's trials are planned by plan_trials, which reads every suite
-      - data.episodes.operators
-      - data.ingest.resolution
-      - data.ingest.fps
-      - data.label.n_states
-    outs:
-      - breakdowns/diagnose.json:  # the whole document; metrics/diagnose.json holds its headline
-          cache: false
-      - ${evaluate.diagnose.out_dir}
-      - plots/diagnose_ladder.png
-    metrics:
-      - metrics/diagnose.json:
-          cache: false
-    plots:
-      - plots/diagnose_ladder.csv:
-          template: rate_by_case  # .dvc/plots/: a bar per rung and suite (seen, unseen, overall), 95 % intervals
-          x: rate
-          y: rung
-
 # The figures that are pictures (PNG outputs of the stages above), so `dvc plots show` puts them
 # on the page beside the data plots (.dvc/plots.html: the page, with Vega inlined, so it draws offline).
 plots:
-  - plots/world_failure_modes.png
   - plots/label_timelines.png
   - plots/confusion_phase.png
   - plots/confusion_state.png
   - plots/confusion_state_target.png
   - plots/lambda_traces.png
   - plots/online_success.png
-  - plots/diagnose_ladder.png

@@ -174,7 +174,6 @@ train:
     lr: 0.0003
     top_fill: 0.8
     top_weight: 4.0
-    consecutive_frames: 2
     augment:
       permute_channels: 0.5
   fill_dagger:
@@ -300,7 +299,38 @@ trainer:
   enable_progress_bar: true
   enable_model_summary: false
 method:
-  name: ehil
+  name: ehil_fill_ends_pour
+  algorithm: fill_paced_ehil
+  fill_network: fill_dagger3
+  rules:
+    reckoned_stop:
+      frames: 25
+      band:
+      - 0.3
+      - 0.9
+    lead_stop:
+      lead_s: 0.28
+    stall_stop:
+      frames: 12
+      rise: 0.01
+      above: 0.75
+      after: 0.05
+    hold_back_f1:
+      margin: 0.0
+    state_from_fill: {}
+    thin_stream:
+      frames: 12
+      rise: 0.04
+      below: 0.787
+      band:
+      - 0.3
+      - 0.9
+    fill_stop:
+      frames: 2
+    slowing_onset:
+      frames: 12
+      omega: -0.0515
+    tilt_back: {}
 deploy:
   alpha_quantile: 0.99
   tune:

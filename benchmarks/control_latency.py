@@ -30,9 +30,9 @@ from ehil.deploy.runtime import Runtime
 from ehil.models import io
 from ehil.policy.constraints import SafetyLimits
 
-METHODS = ("ehil", "bc", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_paced", "ehil_fill_stall",
-           "ehil_fill_reckon", "ehil_fill_reckon_dagger2", "ehil_fill_lead", "ehil_fill_lead_dagger3",
-           "ehil_fill_tilt_back", "ehil_fill_stream_tilt")
+from ehil.policy.methods import known_methods
+
+METHODS = tuple(known_methods())  # the paper's and every preset of conf/method
 STATS = {"n_states": 8, "omega_bounds_per_state": {str(s): [-1.0, 1.0] for s in range(10)},
          "theta_bounds_per_phase": {str(c): [0.0, 1.5] for c in range(4)}, "omega_approach": 0.5, "omega_leave": -0.6}
 
@@ -49,12 +49,13 @@ def bundle_for(profile: str, out: Path) -> tuple[Path, tuple[int, int], tuple[in
                              ("bc", io.build("bc", model_cfg, n), {"output_scale": 1.0, "horizon_s": 0.4}),
                              ("state_target", io.build("state", model_cfg, n), {"view": view}),
                              *((kind, io.build("fill", model_cfg, n),
-                                {"view": view, "retreat_fill": 0.93, "overshoot": 0.03, "consecutive_frames": 2})
+                                {"view": view})
                                for kind in ("fill", "fill_dagger", "fill_dagger2", "fill_dagger3"))):
         arch = "state" if kind == "state_target" else "fill" if kind.startswith("fill") else kind  # its architecture
         io.save(out / "models" / kind / "model.pt", net, arch, model_cfg, n, **extra)
     write_bundle(out / "bundle", out / "models", SafetyLimits.from_stats(STATS, alpha_max=3.5), 0.2,
-                 cfg.data.ingest.resolution, methods=METHODS)
+                 cfg.data.ingest.resolution, methods=METHODS,
+                 demonstrators={"retreat_fill": 0.93, "overshoot": 0.03, "episodes": 1})
     return out / "bundle", tuple(cfg.data.ingest.resolution), tuple(cfg.world.resolution)
 
 

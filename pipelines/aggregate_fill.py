@@ -10,7 +10,7 @@ import sys
 
 from ehil.config import load_params, paths
 from ehil.evaluation.aggregate import ROUNDS, aggregate_round
-from ehil.policy.methods import get_method
+from ehil.policy.methods import configure, get_method
 from ehil.tracking import digest_files, publish
 from ehil.vocabulary import lambda_path, model_path
 
@@ -23,6 +23,7 @@ def main(argv=None) -> None:
     stage = argv.pop(0) if argv and argv[0] in ROUNDS else "aggregate_fill"
     network = ROUNDS[stage]
     cfg = load_params(overrides=argv)
+    configure(cfg)  # the config's method (with a run's overrides) in place of its preset file
     p = paths(cfg)
     records, index, summary = aggregate_round(cfg, p["models"], p["labels"], network)
     out = cfg.train[network].rollouts.out_dir

@@ -7,6 +7,7 @@ fill. The oracle rungs read the world's ground truth: diagnostics, never exporte
 import sys
 from pathlib import Path
 
+from ehil.policy.methods import configure
 from ehil.config import load_params, paths
 from ehil.evaluation.diagnose import diagnose, ladder_table, plot_ladder
 from ehil.tracking import numbers, publish
@@ -17,6 +18,7 @@ HEADLINE = ("rungs.*.seen.rate", "rungs.*.unseen.rate", "rungs.*.overall.rate", 
 
 def main() -> None:
     cfg = load_params(overrides=sys.argv[1:])
+    configure(cfg)  # the config's method (with a run's overrides) in place of its preset file
     p = paths(cfg)
     out = Path(cfg.evaluate.diagnose.out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ehil.config import load_params, paths
 from ehil.evaluation.offline import evaluate_offline
-from ehil.policy.methods import METHODS, networks_of, view_datasets
+from ehil.policy.methods import configure, known_methods, networks_of, view_datasets
 from ehil.tracking import digest_files, publish
 from ehil.vocabulary import model_path
 
@@ -18,9 +18,10 @@ HEADLINE = ("table3", "frames")
 
 def main() -> None:
     cfg = load_params()
+    configure(cfg)  # the config's method (with a run's overrides) in place of its preset file
     p = paths(cfg)
     plots = Path("plots")
-    methods = list(METHODS)  # the registry: every network the pipeline trains
+    methods = known_methods()  # the paper's and every preset: every network the pipeline trains
     metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], plots, methods, int(cfg.train.frame_stride),
                                views=view_datasets(cfg, methods))
     scalars = {f"{split}_{k}": v for split, row in metrics["table3"].items() for k, v in row.items()}

@@ -13,7 +13,7 @@ import mlflow
 from ehil.config import load_params, paths
 from ehil.evaluation.lambda_tuning import read_tuned_lambda
 from ehil.evaluation.online import evaluate_models, method_figures, plan_trials, plot_success, summarise, summary_table
-from ehil.policy.methods import get_method, networks_of
+from ehil.policy.methods import configure, get_method, networks_of
 from ehil.tracking import child_run, digest_files, numbers, publish
 from ehil.vocabulary import model_path
 
@@ -37,6 +37,7 @@ def per_method_runs(summary: dict, methods):
 
 def main() -> None:
     cfg = load_params(overrides=sys.argv[1:])
+    configure(cfg)  # the config's method (with a run's overrides) in place of its preset file
     p, ev = paths(cfg), cfg.evaluate
     out = Path(ev.out_dir)
     out.mkdir(parents=True, exist_ok=True)

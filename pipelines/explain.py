@@ -11,6 +11,7 @@ from pathlib import Path
 import pandas as pd
 import torch
 
+from ehil.policy.methods import configure
 from ehil.config import load_params, paths, to_dict
 from ehil.explain.experiments import perturbation_experiment, prediction_experiment
 from ehil.explain.tracing import failure_trace
@@ -28,6 +29,7 @@ HEADLINE = tuple(f"prediction.methods.*.{k}" for k in ("correct", "predictions",
 def main() -> None:
     torch.set_num_threads(1)  # one frame at a time: threads only contend (as in evaluate_online's workers)
     cfg = load_params(overrides=sys.argv[1:])
+    configure(cfg)  # the config's method (with a run's overrides) in place of its preset file
     p, ex = paths(cfg), cfg.explain
     t0 = time.perf_counter()
     out = Path(ex.out_dir)

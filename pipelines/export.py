@@ -16,7 +16,7 @@ from ehil.deploy.export import write_bundle
 from ehil.deploy.pyfunc_model import log_pouring_model
 from ehil.evaluation.lambda_tuning import read_tuned_lambda
 from ehil.policy.constraints import limits_from_labels
-from ehil.policy.methods import networks_of
+from ehil.policy.methods import configure, networks_of
 from ehil.tracking import data_hash, digest_files, git_commit, publish
 from ehil.vocabulary import model_path
 
@@ -80,6 +80,7 @@ def shipped_table3(offline: dict, methods) -> dict:
 
 def main() -> None:
     cfg = load_params(overrides=sys.argv[1:])
+    configure(cfg)  # the config's method (with a run's overrides) in place of its preset file
     p, dep = paths(cfg), cfg.deploy
     tuning = json.loads(Path("breakdowns/tune_lambda.json").read_text())
     offline = json.loads(Path("breakdowns/offline.json").read_text())
@@ -95,7 +96,8 @@ def main() -> None:
              "lambda_tuning": {k: tuning[k] for k in ("lambda", "episodes", "per_scene_helps")},
              "metrics": {"offline": shipped_table3(offline, methods), "online": online_summary}}
     write_bundle(out, p["models"], limits, read_tuned_lambda(p["models"]), cfg.data.ingest.resolution,
-                 int(cfg.data.ingest.fps), extra, methods=methods)
+                 int(cfg.data.ingest.fps), extra, methods=methods,
+                 demonstrators=read_demonstrators(p["labels"], required=False))
     bundle = load_bundle(out)  # refuse to ship what does not load
     same = {f: bundle.manifest["files"][f] == h for f, h in online.get("bundle_files_sha256", {}).items()}
     report = {"bundle": str(out), "files": {f: (out / f).stat().st_size for f in bundle.manifest["files"]},

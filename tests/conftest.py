@@ -8,6 +8,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# Where test demonstrators slowed down (the label stage's demonstrators.json): the fill-paced presets' stop.
+DEMONSTRATORS = {"retreat_fill": 0.93, "overshoot": 0.03, "episodes": 3}
+
 # Deployment statistics of N = 8 as the label stage writes them (the safety limits of test bundles).
 STATS = {
     "n_states": 8,
@@ -82,8 +85,7 @@ def write_untrained_networks(models_dir, model_cfg: dict, n_states: int, view: d
     if view is not None:
         nets.append(("state_target", io.build("state", model_cfg, n_states), "state", {"view": view}))
         for folder in ("fill", "fill_dagger", "fill_dagger2", "fill_dagger3"):  # each with its own random weights
-            nets.append((folder, io.build("fill", model_cfg, n_states), "fill",
-                         {"view": view, "retreat_fill": 0.93, "overshoot": 0.03, "consecutive_frames": 2}))
+            nets.append((folder, io.build("fill", model_cfg, n_states), "fill", {"view": view}))
     for folder, net, kind, extra in nets:
         io.save(Path(models_dir) / folder / "model.pt", net, kind, model_cfg, n_states, **extra)
     return Path(models_dir)
@@ -100,7 +102,8 @@ def write_view_bundle(root, model_cfg: dict, n_states: int, box, methods, seed: 
     root = Path(root)
     torch.manual_seed(seed)
     write_untrained_networks(root / "models", model_cfg, n_states, view={"name": "target", "box": box, "resize": [36, 25]})
-    write_bundle(root / "bundle", root / "models", SafetyLimits.from_stats(STATS), 0.2, (64, 48), methods=methods)
+    write_bundle(root / "bundle", root / "models", SafetyLimits.from_stats(STATS), 0.2, (64, 48), methods=methods,
+                 demonstrators=DEMONSTRATORS)
     return root
 
 

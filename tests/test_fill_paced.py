@@ -1,5 +1,6 @@
-"""EHIL paced by the fill (method ehil_fill_paced, issue 12): before the stop, the state is the fill
-reading's and F1 cannot slow down early; without a usable reading it decides as ehil_fill_stop."""
+"""The fill-paced EHIL's rules (ehil.policy.rules, issue 12), each in the controller beside the preset
+ehil_fill_paced's (F1 held back, the state read from the fill, the fill stop): what each does, its
+settings refused when impossible, and each preset of conf/method composing to the rules it says."""
 
 import math
 
@@ -9,7 +10,10 @@ from conftest import stats_limits as limits
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ehil.policy.controller import FillPacedController, FillStopController
+from conftest import ROOT
+
+from ehil.policy.controller import FillPacedController
+from ehil.policy.rules import RULES, build_rules
 
 N = 8
 LEAVING_FULL = ([0.05, 0.0, 0.05, 0.9], [0.0] * (N + 1) + [1.0])  # what F1 and F2 say of a target not empty at the start
@@ -17,14 +21,28 @@ POURING = ([0.0, 1.0, 0.0, 0.0], [0.0, 1.0] + [0.0] * N)
 
 
 
-def paced(**kw):
-    return FillPacedController(limits(), 0.2, **{"retreat_fill": 0.93, "overshoot": 0.03, "frames": 2, "margin": 0.05, **kw})
+ORDER = tuple(RULES)  # the order the shipped method runs them in
+
+
+def controller(rules: dict, lim=None, lam: float = 0.2) -> FillPacedController:
+    return FillPacedController(lim or limits(), lam, retreat_fill=0.93, overshoot=0.03, rules=rules)
+
+
+def paced(margin: float = 0.05, **more) -> FillPacedController:
+    """Preset ehil_fill_paced's rules (F1 held back within ``margin``, the state from the fill, the
+    fill stop on 2 frames) and ``more`` (rule name -> settings), in the shipped order."""
+    chosen = {"hold_back_f1": {"margin": margin}, "state_from_fill": {}, "fill_stop": {"frames": 2}, **more}
+    return controller({k: chosen[k] for k in ORDER if k in chosen})
+
+
+def fill_stop_alone() -> FillPacedController:
+    return controller({"fill_stop": {"frames": 2}})
 
 
 def test_a_target_not_empty_at_the_start_is_poured_from_its_fill_state():
     """Table IV's C1: F1 and F2 read drink in the target as the end of a pour; the stop variant
     slows down at once, the paced one pours from the state its fill reading says."""
-    stop = FillStopController(limits(), 0.2, retreat_fill=0.93, overshoot=0.03, frames=2)
+    stop = fill_stop_alone()
     ctl = paced()
     for c in (stop, ctl):
         c.reset()
@@ -91,7 +109,7 @@ def test_the_fill_state_never_goes_back_and_reaches_a_goal_as_the_papers_ehil():
 
 
 def test_without_a_usable_reading_it_decides_as_the_stop_variant():
-    a, b = FillStopController(limits(), 0.2, retreat_fill=0.93, overshoot=0.03), paced()
+    a, b = fill_stop_alone(), paced()
     a.reset(), b.reset()
     rng = np.random.default_rng(1)
     for _ in range(60):
@@ -101,7 +119,7 @@ def test_without_a_usable_reading_it_decides_as_the_stop_variant():
 
 
 def test_a_reading_that_stops_rising_starts_slowing_down_once_the_pour_has_risen():
-    stall, plain = paced(stall_frames=12), paced()
+    stall, plain = paced(stall_stop={"frames": 12}), paced()
     for c in (stall, plain):
         c.reset()
     # a target half full at the start: the reading does not rise while the stream is on its way
@@ -123,7 +141,7 @@ def test_above_the_band_the_stop_goes_by_the_fill_reckoned_at_the_bands_rate():
     """Near the brim the fill network compresses the level: the reading crawls while the bowl fills
     at the rate it had. The reckoned stop slows down when the line through the band's readings
     reaches the stop; the reading alone would reach it after the brim."""
-    reckon, plain = paced(reckon_frames=25), paced()
+    reckon, plain = paced(reckoned_stop={"frames": 25}), paced()
     for c in (reckon, plain):
         c.reset()
     true = [0.30 + 0.005 * i for i in range(200)]  # 0.005 a frame (0.125 a second), steadily
@@ -138,7 +156,7 @@ def test_above_the_band_the_stop_goes_by_the_fill_reckoned_at_the_bands_rate():
     i, _ = stopped["reckon"]
     assert true[i] == pytest.approx(0.93, abs=0.006)  # the line reaches 0.93 when the bowl does
     assert "plain" not in stopped or true[stopped["plain"][0]] > 1.0  # the reading reaches 0.93 only past the brim
-    ctl = paced(reckon_frames=25)  # the same readings again: the step that stopped says why
+    ctl = paced(reckoned_stop={"frames": 25})  # the same readings again: the step that stopped says why
     ctl.reset()
     for f in read[:i + 1]:
         d = ctl.decide(*POURING, 0.3, f)
@@ -146,7 +164,7 @@ def test_above_the_band_the_stop_goes_by_the_fill_reckoned_at_the_bands_rate():
 
 
 def test_the_reckoned_stop_needs_a_rising_line_of_band_readings():
-    ctl = paced(reckon_frames=25)
+    ctl = paced(reckoned_stop={"frames": 25})
     ctl.reset()
     for f in [0.5] * 10 + [0.91] * 30:  # too few band readings, and none rising
         d = ctl.decide(*POURING, 0.3, f)
@@ -180,7 +198,7 @@ def test_the_lead_stop_counts_what_a_faster_stream_brings_after_the_stop():
     did, and the drink still to come after a stop at the demonstrators' fill runs over the brim.
     The lead stop slows down where the fill and what the band's rate brings in lead_s reach the
     demonstrators' final fill (0.93 + 0.03); at their own rate it stops where the fill stop does."""
-    lead, reckon = paced(reckon_frames=25, lead_s=0.28), paced(reckon_frames=25)
+    lead, reckon = paced(reckoned_stop={"frames": 25}, lead_stop={"lead_s": 0.28}), paced(reckoned_stop={"frames": 25})
     fast = 0.22 / 25  # 0.22 of the capacity a second
     f_lead, d = _stop_fill(lead, fast)
     f_reckon, _ = _stop_fill(reckon, fast)
@@ -199,27 +217,44 @@ def test_the_lead_stop_counts_what_a_faster_stream_brings_after_the_stop():
 
 
 def test_the_lead_stop_needs_the_bands_line():
-    lead = paced(reckon_frames=25, lead_s=0.28)
+    lead = paced(reckoned_stop={"frames": 25}, lead_stop={"lead_s": 0.28})
     lead.reset()
     for f in [0.2] * 30 + [0.5] * 10:  # below the band, then too few band readings: no rate to lead by
         d = lead.decide(*POURING, 0.3, f)
     assert d.phase == 1 and not any(r.startswith("lead") for r in d.rules)
 
 
-@pytest.mark.parametrize("kwargs", [{"margin": -0.1}, {"margin": 1.0}, {"stall_frames": -1}, {"stall_rise": 0.0},
-                                    {"stall_after": 1.5}, {"reckon_frames": 1}, {"reckon_band": (0.9, 0.3)},
-                                    {"lead_s": -0.1}, {"lead_s": 0.28, "reckon_frames": 0}, {"onset_frames": -1},
-                                    {"onset_omega": 0.05}, {"thin_frames": -2}, {"thin_rise": 0.0}, {"thin_below": 0.0}])
-def test_impossible_settings_are_refused(kwargs):
-    with pytest.raises(ValueError, match=next(iter(kwargs))):
-        paced(**kwargs)
+@pytest.mark.parametrize("rules, match", [
+    ({"hold_back_f1": {"margin": -0.1}}, "rule hold_back_f1: margin = -0.1"), ({"hold_back_f1": {"margin": 1.0}}, "margin"),
+    ({"stall_stop": {"frames": -1}}, "rule stall_stop: frames = -1"), ({"stall_stop": {"rise": 0.0}}, "rise"),
+    ({"stall_stop": {"after": 1.5}}, "after"), ({"stall_stop": {"frames": 2.5}}, "whole number"),
+    ({"reckoned_stop": {"frames": 1}}, "rule reckoned_stop: frames = 1"),
+    ({"reckoned_stop": {"band": [0.9, 0.3]}}, "band"), ({"lead_stop": {"lead_s": -0.1}}, "lead_s"),
+    ({"lead_stop": {"lead_s": 0.28}}, "lead_stop needs rules.reckoned_stop before it"),
+    ({"lead_stop": {}, "reckoned_stop": {}}, "lead_stop needs rules.reckoned_stop before it"),
+    ({"slowing_onset": {"frames": 0}}, "frames"), ({"slowing_onset": {"omega": 0.05}}, "omega"),
+    ({"thin_stream": {"frames": -2}}, "frames"), ({"thin_stream": {"rise": 0.0}}, "rise"),
+    ({"thin_stream": {"below": 0.0}}, "below"), ({"fill_stop": {"frames": 0}}, "fill_stop: frames = 0"),
+    ({"fill_stop": {"frame": 2}}, r"rules.fill_stop: unknown settings \['frame'\]"),
+    ({"glare_stop": {}}, "rules.glare_stop: no such rule")])
+def test_impossible_settings_are_refused_naming_the_rule_and_field(rules, match):
+    with pytest.raises(ValueError, match=match):
+        build_rules(rules)
+
+
+@pytest.mark.parametrize("name", list(RULES))
+def test_each_rule_has_a_docstring_and_its_settings_round_trip(name):
+    rule = RULES[name]()  # its defaults are valid
+    assert rule.__doc__ and len(rule.__doc__.split(".")[0]) > 20  # says what it does, first
+    needs = {"reckoned_stop": {}} if name == "lead_stop" else {}  # the one rule that needs another before it
+    assert build_rules({**needs, name: rule.settings()})[-1] == rule
 
 
 def test_slowing_down_may_tilt_a_fuller_source_back_below_the_demonstrated_tilts():
     """Table IV's C4: the stop came with the source cup at 0.8 rad, below every demonstration's
     slowing-down tilt (phase 2's range from 1.0 here); M(.) widens the range to the tilt it starts
     from and then holds the cup there, pouring. With free_tilt_back slowing down tilts it back."""
-    held, free = paced(), paced(free_tilt_back=True)
+    held, free = paced(), paced(tilt_back={})
     thetas = {}
     for name, c in (("held", held), ("free", free)):
         c.reset(theta0=0.8)
@@ -233,7 +268,7 @@ def test_slowing_down_may_tilt_a_fuller_source_back_below_the_demonstrated_tilts
         if name == "free":
             assert d.rules[-1].startswith("tilting back below phase 2's lowest tilt 1.000 rad: not held")
     assert thetas["held"] == pytest.approx(0.8, abs=0.01) and thetas["free"] < 0.8 - 0.02
-    c = paced(free_tilt_back=True)  # pouring: its range holds as before
+    c = paced(tilt_back={})  # pouring: its range holds as before
     c.reset(theta0=0.31)
     for _ in range(5):
         d = c.decide(*POURING, -0.2, 0.5)
@@ -245,7 +280,7 @@ def test_slowing_down_begins_tilting_back_at_least_at_the_onsets_omega():
     slowest tilt back (-0.02 here). With the onset, its first steps tilt back at onset_omega."""
     omegas = {}
     for frames in (0, 3):
-        c = paced(onset_frames=frames, onset_omega=-0.05)
+        c = paced(**({"slowing_onset": {"frames": frames, "omega": -0.05}} if frames else {}))
         c.reset(theta0=1.2)
         c.decide(*POURING, 0.03, 0.5)
         out = [c.decide(*POURING, 0.03, 0.95) for _ in range(2)]  # the fill stop on the second frame
@@ -263,8 +298,8 @@ def test_slowing_down_begins_tilting_back_at_least_at_the_onsets_omega():
 def test_a_thinner_stream_than_any_demonstrations_at_a_low_tilt_tilts_the_cup_on():
     """Table IV's C1: into a target half full at the start F3 asks to tilt back, and M(.) held
     the cup at its state's slowest omega while the reading barely rose."""
-    def run(readings, theta0=0.3, **kw):
-        c = paced(**{"thin_frames": 4, "thin_rise": 0.04, "thin_below": 0.8, **kw})
+    def run(readings, theta0=0.3, thin=True):
+        c = paced(**({"thin_stream": {"frames": 4, "rise": 0.04, "below": 0.8}} if thin else {}))
         c.reset(theta0=theta0)
         return [c.decide(*POURING, -0.02, f) for f in readings]
     lo, hi = limits().omega_range(5)
@@ -279,29 +314,66 @@ def test_a_thinner_stream_than_any_demonstrations_at_a_low_tilt_tilts_the_cup_on
     for readings, theta0 in (([0.56 + 0.011 * i for i in range(8)], 0.3), ([0.56] * 8, 0.85), ([0.2] * 8, 0.3)):
         other = run(readings, theta0)  # a demonstrated stream, a demonstrated tilt, below the band: F3's, clamped
         assert not any(r.startswith("thin stream") for d in other for r in d.rules)
-    assert not any(r.startswith("thin stream") for d in run([0.56] * 8, thin_frames=0) for r in d.rules)
+    assert not any(r.startswith("thin stream") for d in run([0.56] * 8, thin=False) for r in d.rules)
 
 
-def test_ehil_fill_lead_is_ehil_fill_reckon_dagger2_with_the_lead_stop():
+# Each preset of conf/method: its fill network and the rules it says, in order (docs/fill_controller.md's table).
+PAPERS = ("hold_back_f1", "state_from_fill", "fill_stop")
+PRESETS = {
+    "ehil_fill_stop": ("fill", ("fill_stop",)),
+    "ehil_fill_dagger": ("fill_dagger", ("fill_stop",)),
+    "ehil_fill_paced": ("fill_dagger", PAPERS),
+    "ehil_fill_stall": ("fill_dagger", ("stall_stop", *PAPERS)),
+    "ehil_fill_reckon": ("fill_dagger", ("reckoned_stop", "stall_stop", *PAPERS)),
+    "ehil_fill_reckon_dagger2": ("fill_dagger2", ("reckoned_stop", "stall_stop", *PAPERS)),
+    "ehil_fill_lead": ("fill_dagger2", ("reckoned_stop", "lead_stop", "stall_stop", *PAPERS)),
+    "ehil_fill_lead_dagger3": ("fill_dagger3", ("reckoned_stop", "lead_stop", "stall_stop", *PAPERS)),
+    "ehil_fill_tilt_back": ("fill_dagger3", ("reckoned_stop", "lead_stop", "stall_stop", *PAPERS, "tilt_back")),
+    "ehil_fill_stream_tilt": ("fill_dagger3", ORDER),
+    "ehil_fill_ends_pour": ("fill_dagger3", ORDER),
+}
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_each_preset_composes_to_the_rules_it_says(name):
+    from ehil.config import compose, to_dict
+    from ehil.policy.methods import FillPacedEhil, get_method, method_from_config
+
+    network, rules = PRESETS[name]
+    method = method_from_config(to_dict(compose([f"method={name}"], config_dir=ROOT / "conf").method))
+    assert isinstance(method, FillPacedEhil) and method.fill_network == network
+    assert tuple(r.name for r in method.rules) == rules
+    assert method.config() == get_method(name).config()  # Hydra's composition and the file read alone agree
+    assert method.networks == ("phase", "state", "action", network) and method.views == {network: "target"}
+    assert method.training_stages[-1] == f"train_{network}"
+
+
+def test_the_shipped_preset_differs_from_the_one_before_by_its_margin_alone():
     from ehil.policy.methods import get_method
 
-    lead, r2 = get_method("ehil_fill_lead"), get_method("ehil_fill_reckon_dagger2")
-    assert lead.networks == r2.networks and lead.training_stages == r2.training_stages and lead.views == r2.views
-    changed = {k for k in lead.controller_settings if lead.controller_settings[k] != r2.controller_settings.get(k)}
-    assert changed == {"lead_s", "stall_above"}
-    assert lead.params()["method.controller.lead_s"] == 0.28
-    tilt, r3 = get_method("ehil_fill_tilt_back"), get_method("ehil_fill_lead_dagger3")
-    assert tilt.networks == r3.networks and tilt.training_stages == r3.training_stages
-    assert tilt.controller_settings == {**r3.controller_settings, "free_tilt_back": True}
-    assert r3.controller_settings == lead.controller_settings
-    stream = get_method("ehil_fill_stream_tilt")
-    assert stream.networks == tilt.networks and stream.training_stages == tilt.training_stages
-    assert stream.controller_settings == {**tilt.controller_settings, "onset_frames": 12, "onset_omega": -0.0515,
-                                          "thin_frames": 12, "thin_rise": 0.040, "thin_below": 0.787}
-    ends = get_method("ehil_fill_ends_pour")
-    assert ends.networks == stream.networks and ends.training_stages == stream.training_stages
-    assert ends.controller_settings == {**stream.controller_settings, "margin": 0.0}
-    assert stream.controller_settings["margin"] == 0.05  # the shipped variant before it keeps its margin
+    ends, stream = get_method("ehil_fill_ends_pour").config(), get_method("ehil_fill_stream_tilt").config()
+    assert ends["rules"]["hold_back_f1"] == {"margin": 0.0} and stream["rules"]["hold_back_f1"] == {"margin": 0.05}
+    ends["rules"]["hold_back_f1"] = stream["rules"]["hold_back_f1"]
+    assert {**ends, "name": stream["name"]} == stream
+    lead = get_method("ehil_fill_lead").config()["rules"]
+    assert lead["lead_stop"] == {"lead_s": 0.28} and lead["stall_stop"]["above"] == 0.75
+
+
+def test_a_hydra_override_changes_one_setting_and_the_order_stays():
+    from ehil.config import compose
+    from ehil.policy.methods import configure, get_method
+
+    cfg = compose(["method.rules.lead_stop.lead_s=0.3", "~method.rules.tilt_back"], config_dir=ROOT / "conf")
+    method = configure(cfg)  # as a stage configures it from params.yaml
+    try:
+        assert cfg.method.name == "ehil_fill_ends_pour"  # the default method is the shipped one
+        assert [r.name for r in method.rules] == list(ORDER[:-1]) and method.rules[1].lead_s == 0.3
+        assert get_method("ehil_fill_ends_pour") is method  # the name means the configured one in this process
+        assert method.params()["method.rules.lead_stop.lead_s"] == 0.3
+    finally:
+        from ehil.policy import methods
+
+        methods._CONFIGURED.clear()
 
 
 weird = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-2, 2))
@@ -311,12 +383,17 @@ probs = lambda n: st.one_of(st.lists(st.floats(0, 1), min_size=n, max_size=n), s
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(probs(4), probs(N + 2), weird, weird), min_size=1, max_size=40), st.floats(0.0, 0.49),
        st.floats(0.0, 0.5), st.integers(1, N), st.sampled_from([0, 2, 12]), st.sampled_from([0, 2, 25]),
-       st.sampled_from([0, 3]), st.sampled_from([0, 4]))
+       st.sampled_from([0, 3]), st.sampled_from([0, 4]), st.booleans())
 def test_invariants_hold_for_any_model_output_and_any_fill(steps, lam, margin, s_goal, stall_frames, reckon_frames,
-                                                           onset_frames, thin_frames):
+                                                           onset_frames, thin_frames, lead_and_tilt):
     lim = limits()
-    ctl = FillPacedController(lim, lam, retreat_fill=0.93, overshoot=0.03, margin=margin, stall_frames=stall_frames,
-                              reckon_frames=reckon_frames, onset_frames=onset_frames, thin_frames=thin_frames)
+    more = {**({"stall_stop": {"frames": stall_frames}} if stall_frames else {}),
+            **({"reckoned_stop": {"frames": reckon_frames}} if reckon_frames else {}),
+            **({"lead_stop": {}} if reckon_frames and lead_and_tilt else {}), **({"tilt_back": {}} if lead_and_tilt else {}),
+            **({"slowing_onset": {"frames": onset_frames}} if onset_frames else {}),
+            **({"thin_stream": {"frames": thin_frames}} if thin_frames else {})}
+    chosen = {"hold_back_f1": {"margin": margin}, "state_from_fill": {}, "fill_stop": {"frames": 2}, **more}
+    ctl = controller({k: chosen[k] for k in ORDER if k in chosen}, lim, lam)
     ctl.reset(s_goal=s_goal)
     prev_phase, prev_state, all_read = 0, 0, True
     for pp, ps, w, fill in steps:
@@ -348,20 +425,20 @@ def test_the_method_runs_the_dagger_networks_with_the_paced_controller(smoke_cfg
     bundle = load_bundle(root / "bundle")
     assert "ehil_fill_paced" in bundle.manifest["methods"]
     paced_rt, dagger_rt = Runtime(bundle, "ehil_fill_paced"), Runtime(bundle, "ehil_fill_dagger")
-    assert isinstance(paced_rt.controller, FillPacedController) and paced_rt.controller.margin == 0.05
-    assert paced_rt.controller.stall_frames == 0  # the stall stop is ehil_fill_stall's
-    assert Runtime(bundle, "ehil_fill_stall").controller.stall_frames == 12
-    assert Runtime(bundle, "ehil_fill_stall").controller.reckon_frames == 0  # the reckoned stop is ehil_fill_reckon's
-    reckon = Runtime(bundle, "ehil_fill_reckon").controller
-    assert (reckon.stall_frames, reckon.reckon_frames, reckon.reckon_band) == (12, 25, (0.3, 0.9))
+    names = lambda rt: [r.name for r in rt.controller.rules]  # noqa: E731 - built from the manifest alone
+    assert isinstance(paced_rt.controller, FillPacedController) and names(paced_rt) == list(PAPERS)
+    assert paced_rt.controller.rules[0].margin == 0.05
+    assert names(Runtime(bundle, "ehil_fill_stall")) == ["stall_stop", *PAPERS]
+    reckon = Runtime(bundle, "ehil_fill_reckon").controller.rules[0]
+    assert (reckon.name, reckon.frames, reckon.band) == ("reckoned_stop", 25, (0.3, 0.9))
     assert get_method("ehil_fill_reckon").networks == get_method("ehil_fill_dagger").networks
     params = get_method("ehil_fill_reckon").params()  # what its MLflow runs log: how it differs from the others
-    assert params["method.controller"] == "FillPacedController" and params["method.controller.reckon_frames"] == 25
-    assert params["method.class"] == "EhilFillReckon" and params["method.networks"] == "phase,state,action,fill_dagger"
+    assert params["method.controller"] == "FillPacedController" and params["method.rules.reckoned_stop.frames"] == 25
+    assert params["method.class"] == "FillPacedEhil" and params["method.networks"] == "phase,state,action,fill_dagger"
     assert get_method("ehil").params() == {"method.class": "Ehil", "method.networks": "phase,state,action",
                                            "method.controller": "EhilController"}
     assert get_method("ehil_fill_stall").networks == get_method("ehil_fill_paced").networks
-    assert type(dagger_rt.controller) is FillStopController
+    assert names(dagger_rt) == ["fill_stop"]
     assert get_method("ehil_fill_paced").networks == get_method("ehil_fill_dagger").networks  # no network of its own
     trace = run_trial(paced_rt, Trial("success", "seen", 18, 3, "ehil_fill_paced"), resolution=(160, 120)).trace
     pouring = trace[trace.phase == 1]

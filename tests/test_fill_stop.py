@@ -1,5 +1,6 @@
-"""EHIL with a stop read from the fill (method ehil_fill_stop, issue 12): the controller's rule,
-the fill labels, the fill network in the bundle and the runtime, and its trials beside the paper's EHIL."""
+"""EHIL with a stop read from the fill (preset ehil_fill_stop, issue 12): the fill stop alone in the
+fill-paced controller, the fill labels and where the demonstrators slowed down, the fill network in the
+bundle and the runtime, and its trials beside the paper's EHIL."""
 
 import json
 import math
@@ -20,7 +21,7 @@ from ehil.deploy.bundle import BundleError, load_bundle, manifest_digest
 from ehil.deploy.runtime import Runtime
 from ehil.evaluation.online import plan_trials
 from ehil.models.inference import to_tensor
-from ehil.policy.controller import EhilController, FillStopController
+from ehil.policy.controller import EhilController, FillPacedController
 from ehil.sim.world import PouringWorld
 from ehil.vocabulary import crop_view
 
@@ -30,17 +31,23 @@ POURING = [0.0, 1.0, 0.0, 0.0]
 STATE_5 = [0.0] * 5 + [1.0] + [0.0] * (N - 4)
 
 
+def fill_stop(lim=None, lam: float = 0.2, frames: int = 2, **kw) -> FillPacedController:
+    """The controller of preset ehil_fill_stop: the fill stop alone."""
+    return FillPacedController(lim or limits(), lam, **{"retreat_fill": 0.93, "overshoot": 0.03, **kw},
+                               rules={"fill_stop": {"frames": frames}})
+
+
 
 def pour_to_state_5(ctl):
     ctl.reset()
     for _ in range(3):
-        d = ctl.decide(POURING, STATE_5, 0.3, 0.5) if isinstance(ctl, FillStopController) else ctl.decide(POURING, STATE_5, 0.3)
+        d = ctl.decide(POURING, STATE_5, 0.3, 0.5) if isinstance(ctl, FillPacedController) else ctl.decide(POURING, STATE_5, 0.3)
     return d
 
 
 # --- the rule ---------------------------------------------------------------------------------
 def test_below_the_stop_fill_it_decides_as_the_papers_ehil():
-    a, b = EhilController(limits(), 0.2), FillStopController(limits(), 0.2, retreat_fill=0.93, overshoot=0.03)
+    a, b = EhilController(limits(), 0.2), fill_stop()
     a.reset(), b.reset()
     rng = np.random.default_rng(0)
     for i in range(60):
@@ -50,7 +57,7 @@ def test_below_the_stop_fill_it_decides_as_the_papers_ehil():
 
 
 def test_the_target_read_full_on_enough_frames_starts_slowing_down():
-    ctl = FillStopController(limits(), 0.2, retreat_fill=0.93, overshoot=0.03, frames=2)
+    ctl = fill_stop(frames=2)
     d = pour_to_state_5(ctl)
     assert (d.phase, d.state) == (1, 5)
     d = ctl.decide(POURING, STATE_5, 0.3, 0.95)  # one frame: not yet
@@ -69,7 +76,7 @@ def test_the_target_read_full_on_enough_frames_starts_slowing_down():
 
 
 def test_a_goal_below_full_stops_at_the_goal_less_the_overshoot():
-    ctl = FillStopController(limits(), 0.2, retreat_fill=0.93, overshoot=0.03, frames=1)
+    ctl = fill_stop(frames=1)
     ctl.reset(goal_ml=60.0, capacity_ml=150.0)
     assert ctl.stop_fill == pytest.approx(0.37)
     ctl.reset(s_goal=4)
@@ -77,14 +84,14 @@ def test_a_goal_below_full_stops_at_the_goal_less_the_overshoot():
     ctl.reset(goal_ml=150.0, capacity_ml=150.0)  # full: where the demonstrators began to slow down
     assert ctl.stop_fill == 0.93
     ctl.reset()
-    assert ctl.stop_fill == 0.93 and ctl.fill_run == 0
+    assert ctl.stop_fill == 0.93 and ctl.pour.fill_run == 0
 
 
 @pytest.mark.parametrize("kwargs", [{"retreat_fill": 0.0}, {"retreat_fill": 1.2}, {"overshoot": 0.95},
                                     {"frames": 0}])
 def test_impossible_settings_are_refused(kwargs):
     with pytest.raises(ValueError):
-        FillStopController(limits(), 0.2, **{"retreat_fill": 0.93, "overshoot": 0.03, **kwargs})
+        fill_stop(**kwargs)
 
 
 weird = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-2, 2))
@@ -96,7 +103,7 @@ probs = lambda n: st.one_of(st.lists(st.floats(0, 1), min_size=n, max_size=n), s
        st.integers(1, 4))
 def test_invariants_hold_for_any_model_output_and_any_fill(steps, lam, frames):
     lim = limits()
-    ctl = FillStopController(lim, lam, retreat_fill=0.93, overshoot=0.03, frames=frames)
+    ctl = fill_stop(lim, lam, frames=frames)
     ctl.reset()
     prev_phase, prev_state = 0, 0
     for pp, ps, w, fill in steps:
@@ -158,7 +165,9 @@ def test_the_variant_reads_the_fill_from_the_target_view(fill_bundle):
     bundle = load_bundle(fill_bundle / "bundle")
     m = bundle.manifest
     assert "fill.onnx" in m["files"] and m["models"]["fill"]["view"] == "target"
-    assert m["models"]["fill"]["retreat_fill"] == 0.93 and m["models"]["fill"]["consecutive_frames"] == 2
+    assert m["demonstrators"]["retreat_fill"] == 0.93 and m["method_configs"]["ehil_fill_stop"]["rules"] == {
+        "fill_stop": {"frames": 2}}  # the preset's rules and where the demonstrators slowed down, in the manifest
+    assert set(m["models"]["fill"]) == {"input", "output", "view", "outputs"}  # a network's document: the network
     frame = PouringWorld(resolution=(160, 120)).reset(18, 0).frame
     net = io.load(fill_bundle / "models" / "fill" / "model.pt")[0]
     rgb = cv2.cvtColor(cv2.resize(crop_view(frame, BOX), (36, 25), interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB)
@@ -168,7 +177,8 @@ def test_the_variant_reads_the_fill_from_the_target_view(fill_bundle):
     got, base = variant.infer(frame), paper.infer(frame)
     assert abs(got["fill"] - want) < 1e-5  # the fill network, through ONNX Runtime
     assert np.array_equal(got["state_probs"], base["state_probs"]) and got["omega"] == base["omega"]  # the paper's F2, F3
-    assert isinstance(variant.controller, FillStopController) and variant.controller.retreat_fill == 0.93
+    assert isinstance(variant.controller, FillPacedController) and variant.controller.retreat_fill == 0.93
+    assert [r.name for r in variant.controller.rules] == ["fill_stop"]
     d = variant.step(frame)
     assert len(d.state_probs) == N + 2 and d.rules
 
@@ -187,10 +197,12 @@ def test_a_trial_traces_the_fill_reading_of_every_step(fill_bundle):
 
 
 @pytest.mark.parametrize("edit, match", [
-    (lambda m: m["models"]["fill"].update(retreat_fill=1.5), r"models\.fill\.retreat_fill' is 1\.5"),
-    (lambda m: m["models"]["fill"].update(overshoot="a lot"), r"models\.fill\.overshoot' is 'a lot'"),
-    (lambda m: m["models"]["fill"].update(consecutive_frames=0), r"models\.fill\.consecutive_frames' is 0"),
-    (lambda m: m["models"]["fill"].update(overshoot=0.95), r"expected less than retreat_fill")])
+    (lambda m: m["demonstrators"].update(retreat_fill=1.5), r"demonstrators\.retreat_fill' is 1\.5"),
+    (lambda m: m["demonstrators"].update(overshoot="a lot"), r"demonstrators\.overshoot' is 'a lot'"),
+    (lambda m: m["method_configs"]["ehil_fill_stop"]["rules"]["fill_stop"].update(frames=0),
+     r"method_configs\.ehil_fill_stop': method ehil_fill_stop: rule fill_stop: frames = 0"),
+    (lambda m: m["method_configs"]["ehil_fill_stop"]["rules"].update(glare_stop={}), r"rules\.glare_stop: no such rule"),
+    (lambda m: m["demonstrators"].update(overshoot=0.95), r"expected less than retreat_fill")])
 def test_a_bundle_with_a_bad_stop_is_refused_by_field(fill_bundle, tmp_path, edit, match):
     b = tmp_path / "b"
     shutil.copytree(fill_bundle / "bundle", b)
@@ -212,7 +224,7 @@ def test_the_variant_runs_on_the_paper_ehils_trials(smoke_cfg):
 
 
 # --- training -----------------------------------------------------------------------------------
-def test_train_fill_starts_from_the_target_view_f2_and_records_where_operators_slowed(recorded, dataset, smoke_cfg,
+def test_train_fill_starts_from_the_target_view_f2(recorded, dataset, smoke_cfg,
                                                                                      tmp_path):
     from omegaconf import OmegaConf
 
@@ -229,7 +241,9 @@ def test_train_fill_starts_from_the_target_view_f2_and_records_where_operators_s
     assert trainer.global_step == 1
     loaded, doc = io.load(path)
     assert doc["kind"] == "fill" and doc["view"]["box"] == BOX and doc["initialised_from"] == "state_target"
-    assert 0.8 < doc["retreat_fill"] < 1.0 and 0.0 <= doc["overshoot"] < 0.1 and doc["consecutive_frames"] == 2
+    assert "retreat_fill" not in doc  # where the operators slowed down is the label stage's (demonstrators.json)
+    demos = json.loads((tmp_path / "labelled" / "demonstrators.json").read_text())
+    assert 0.8 < demos["retreat_fill"] < 1.0 and 0.0 <= demos["overshoot"] < 0.1 and demos["split"] == "train"
     moved = [k for k, v in net.trunk.state_dict().items() if v.dtype.is_floating_point and not torch.equal(v, before[k])]
     assert moved  # trained from there, not frozen
     assert all(torch.equal(a, b) for a, b in zip(loaded.state_dict().values(), net.state_dict().values()))

@@ -1,4 +1,17 @@
-# ehil_fill_stream_tilt in which only the fill ends pouring (ehil.policy.methods.EhilFillEndsPour, issue 12): F1's
-# slowing down and leaving are held back while the fill is read below the stop (margin 0, not 0.05), so the
-# fill, reckoned, lead or stall stop ends it. The networks and other rules are ehil_fill_stream_tilt's.
+# The shipped method: the paper's EHIL with a fill network on the target's view and these rules before
+# Algorithm 2, run in this order (ehil.policy.rules; docs/fill_controller.md tells what each fixed).
+# Change one with `dvc exp run -S method.rules.lead_stop.lead_s=0.3` or a Hydra override of the same key.
+# where the operators slowed down (retreat_fill, overshoot) comes from the label stage, not from here.
 name: ehil_fill_ends_pour
+algorithm: fill_paced_ehil  # ehil.policy.methods.FillPacedEhil
+fill_network: fill_dagger3  # models/fill_dagger3: the fill network after three rounds of data aggregation
+rules:
+  reckoned_stop: {frames: 25, band: [0.3, 0.9]}  # above 0.9 read, stop by the fill reckoned at the band's rate
+  lead_stop: {lead_s: 0.28}  # stop when what is still to come at that rate reaches the demonstrators' final fill
+  stall_stop: {frames: 12, rise: 0.01, above: 0.75, after: 0.05}  # stop when the reading near the brim stops rising
+  hold_back_f1: {margin: 0.0}  # F1 may not slow down or leave before the fill is read at the stop
+  state_from_fill: {}  # before the stop, s = 1 + floor(fill N)
+  thin_stream: {frames: 12, rise: 0.040, below: 0.787, band: [0.3, 0.9]}  # a stream thinner than any demonstration's: tilt on
+  fill_stop: {frames: 2}  # the fill read at the stop on 2 frames in a row: slowing down
+  slowing_onset: {frames: 12, omega: -0.0515}  # slowing down tilts back at least as fast as the slowest demonstrator
+  tilt_back: {}  # slowing down may tilt back below the demonstrated tilts

@@ -1,4 +1,11 @@
-# ehil_fill_reckon_dagger2 with the lead stop (ehil.policy.methods.EhilFillLead, issue 12): while pouring, the
-# fill and what the rate read brings in 0.28 s more (what arrived after the demonstrators began to slow down) reach
-# the demonstrators' final fill; the stall stop only above 0.75 read. The networks are ehil_fill_reckon_dagger2's.
+# Preset: ehil_fill_reckon_dagger2 with the lead stop, the stall stop only above 0.75 read; round 3 rolls it out.
 name: ehil_fill_lead
+algorithm: fill_paced_ehil
+fill_network: fill_dagger2
+rules:
+  reckoned_stop: {frames: 25, band: [0.3, 0.9]}
+  lead_stop: {lead_s: 0.28}
+  stall_stop: {frames: 12, rise: 0.01, above: 0.75, after: 0.05}
+  hold_back_f1: {margin: 0.05}
+  state_from_fill: {}
+  fill_stop: {frames: 2}

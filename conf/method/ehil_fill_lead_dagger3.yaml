@@ -1,5 +1,11 @@
-# ehil_fill_lead with the fill network after a third round of data aggregation (ehil.policy.methods.
-# EhilFillLeadDagger3, issue 12): stage aggregate_fill3 keeps the states ehil_fill_lead visits on the training
-# scenes, in Table IV's situations too, labelled with the true fill; stage train_fill_dagger3 trains round 2's
-# network on all three rounds' frames and the demonstrations. The rules and their settings are ehil_fill_lead's.
+# Preset: ehil_fill_lead on the fill network after three rounds of data aggregation.
 name: ehil_fill_lead_dagger3
+algorithm: fill_paced_ehil
+fill_network: fill_dagger3
+rules:
+  reckoned_stop: {frames: 25, band: [0.3, 0.9]}
+  lead_stop: {lead_s: 0.28}
+  stall_stop: {frames: 12, rise: 0.01, above: 0.75, after: 0.05}
+  hold_back_f1: {margin: 0.05}
+  state_from_fill: {}
+  fill_stop: {frames: 2}

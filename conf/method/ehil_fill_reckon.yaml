@@ -1,5 +1,10 @@
-# ehil_fill_stall with a reckoned stop (ehil.policy.methods.EhilFillReckon, issue 12): the fill network compresses
-# the level near the brim, so above 0.9 of the capacity the stop goes by the fill reckoned along the line through
-# the last second of readings below 0.9 (a constant-rate estimate); the reading's own stop and the stall stop stay.
-# The rest is ehil_fill_stall's.
+# Preset: ehil_fill_stall with the reckoned stop; round 2 of data aggregation rolls it out (train.fill_dagger2.rollouts).
 name: ehil_fill_reckon
+algorithm: fill_paced_ehil
+fill_network: fill_dagger
+rules:
+  reckoned_stop: {frames: 25, band: [0.3, 0.9]}
+  stall_stop: {frames: 12, rise: 0.01, above: 0.5, after: 0.05}
+  hold_back_f1: {margin: 0.05}
+  state_from_fill: {}
+  fill_stop: {frames: 2}

@@ -1,5 +1,10 @@
-# ehil_fill_reckon with the fill network after a second round of data aggregation (ehil.policy.methods.
-# EhilFillReckonDagger2, issue 12): stage aggregate_fill2 keeps the states ehil_fill_reckon visits on the training
-# scenes, labelled with the true fill; stage train_fill_dagger2 trains round 1's network on both rounds' frames and
-# the demonstrations. The rules and their settings are ehil_fill_reckon's.
+# Preset: ehil_fill_reckon on the fill network after two rounds of data aggregation.
 name: ehil_fill_reckon_dagger2
+algorithm: fill_paced_ehil
+fill_network: fill_dagger2
+rules:
+  reckoned_stop: {frames: 25, band: [0.3, 0.9]}
+  stall_stop: {frames: 12, rise: 0.01, above: 0.5, after: 0.05}
+  hold_back_f1: {margin: 0.05}
+  state_from_fill: {}
+  fill_stop: {frames: 2}

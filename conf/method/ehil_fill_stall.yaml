@@ -1,5 +1,9 @@
-# ehil_fill_paced with a stall stop (ehil.policy.methods.EhilFillStall, issue 12): while pouring, once the fill
-# read has risen in the pour and is at least half, a mean of 12 readings less than 1 point of the capacity above
-# the 12 before (the level no longer rising: overflowing) moves the phase to slowing down. The rest is
-# ehil_fill_paced's.
+# Preset: ehil_fill_paced with the stall stop (a reading that stopped rising above half full).
 name: ehil_fill_stall
+algorithm: fill_paced_ehil
+fill_network: fill_dagger
+rules:
+  stall_stop: {frames: 12, rise: 0.01, above: 0.5, after: 0.05}
+  hold_back_f1: {margin: 0.05}
+  state_from_fill: {}
+  fill_stop: {frames: 2}

@@ -1,4 +1,12 @@
-# ehil_fill_lead_dagger3 whose slowing down may tilt the cup back below the tilts the demonstrators slowed down
-# at (ehil.policy.methods.EhilFillTiltBack, issue 12): M(.)'s per-phase theta clamp no longer holds a fuller
-# source than theirs tilted while its stream runs on. The networks and other rules are ehil_fill_lead_dagger3's.
+# Preset: ehil_fill_lead_dagger3 whose slowing down may tilt back below the demonstrated tilts.
 name: ehil_fill_tilt_back
+algorithm: fill_paced_ehil
+fill_network: fill_dagger3
+rules:
+  reckoned_stop: {frames: 25, band: [0.3, 0.9]}
+  lead_stop: {lead_s: 0.28}
+  stall_stop: {frames: 12, rise: 0.01, above: 0.75, after: 0.05}
+  hold_back_f1: {margin: 0.05}
+  state_from_fill: {}
+  fill_stop: {frames: 2}
+  tilt_back: {}

@@ -37,7 +37,6 @@ fill:  # stage train_fill: the fill network of method ehil_fill_stop (V / V_all 
   lr: 3.0e-4
   top_fill: 0.8  # frames at least this full ...
   top_weight: 4.0  # ... weigh this much more in the loss: the stop is decided there
-  consecutive_frames: 2  # the stop needs the fill read on this many frames in a row (one bad frame does not stop)
   augment:  # on top of train.augment, for the fill network alone
     # The unseen scenes pair containers and drinks in colours no demonstration paired (Table II: a
     # pink bowl with green tea, a white cone); in half the training frames the colour channels come

@@ -25,7 +25,7 @@ from ehil.evaluation.aggregate import ROUNDS, aggregate_round
 from ehil.evaluation.lambda_tuning import tune_and_write
 from ehil.evaluation.offline import evaluate_offline
 from ehil.evaluation.online import evaluate_models, method_figures, plan_trials, rate, summarise
-from ehil.policy.methods import get_method, view_datasets
+from ehil.policy.methods import configure, view_datasets
 from ehil.tracking import child_run, data_hash, numbers, stage_run
 from ehil.training.stages import STAGES, stage_dataset
 
@@ -82,7 +82,7 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
     folders (models, checkpoints, under Hydra's job directory) are the tag ``ehil.job_dir``, not
     params, so the compare view lists what differs between methods and seeds, not where each
     job wrote."""
-    method = get_method(str(cfg.method.name))
+    method = configure(cfg)  # the config's method, with the job's overrides
     logged = cfg
     cfg = OmegaConf.merge(cfg, {"train": {"out_dir": str(out_dir / "models"),
                                           "checkpoints_dir": str(out_dir / "checkpoints"), **job_rounds(cfg, out_dir)}})

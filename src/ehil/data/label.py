@@ -282,6 +282,14 @@ def label_dataset(dataset_dir, out_dir, n_states: int = 8, train_scenes=range(1,
     labels.to_parquet(out_dir / "labels.parquet", index=False)
     episodes.drop(columns=["eligible"]).to_csv(out_dir / "episodes.csv", index=False)
     (out_dir / "deploy_stats.json").write_text(json.dumps(stats, indent=2) + "\n")
+    demonstrators = out_dir / "demonstrators.json"
+    if GT_PREFIX + "target_ml" in index:  # the target's volume (a scale under it): where the operators slowed down
+        doc = {**retreat_fill(train, fill_fractions(dataset_dir)), "split": "train",
+               "what": "the target's fill V / V_all at each training demonstration's first frame of slowing down "
+                       "(median), and what arrived after it (median): the fill-paced presets' stop"}
+        demonstrators.write_text(json.dumps(doc, indent=2) + "\n")
+    else:
+        demonstrators.unlink(missing_ok=True)
     return LabelResult(labels, episodes, stats, metrics)
 
 

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 
-from ehil.policy.methods import METHODS, get_method, networks_of
+from ehil.policy.methods import METHODS, method_from_config, networks_of
 
 SCHEMA_VERSION = 2  # 2: ONNX networks (1 held torch.export programs, which torch may unpickle)
 FORMAT = "ehil-deployment-bundle"
@@ -183,6 +183,28 @@ def check_views(manifest: dict, method, where: Path) -> None:
                               f"(8 to 4096)")
 
 
+def manifest_methods(manifest: dict, where, names=None) -> dict:
+    """Name -> Method of the methods a manifest holds (``names``: these of them): the paper's by
+    name, each preset of the fill-paced EHIL from its config in ``method_configs`` (its rules
+    checked as they are built)."""
+    configs = manifest.get("method_configs") or {}
+    if not isinstance(configs, dict):
+        raise BundleError(f"{where}: field 'method_configs' is {configs!r}, expected name -> config")
+    out = {}
+    for name in (manifest.get("methods") or []) if names is None else names:
+        cfg = configs.get(name)
+        if cfg is None and name not in METHODS:
+            raise BundleError(f"{where}: field 'methods' names {name!r}, which is neither one of {sorted(METHODS)} "
+                              f"nor described in 'method_configs'")
+        try:
+            out[name] = METHODS[name] if cfg is None else method_from_config(cfg)
+        except (ValueError, TypeError, KeyError) as e:
+            raise BundleError(f"{where}: field 'method_configs.{name}': {e}") from None
+        if out[name].name != name:
+            raise BundleError(f"{where}: field 'method_configs.{name}.name' is {out[name].name!r}, expected {name!r}")
+    return out
+
+
 def read_manifest(path, methods=None, robot: RobotLimits | None = None, key: bytes | None = None) -> dict:
     """The manifest of a bundle, checked (see the module's doc) for ``methods`` (default: all it
     holds). ``key``: the signing key (default: the configured one, ``signing_key()``)."""
@@ -207,12 +229,17 @@ def read_manifest(path, methods=None, robot: RobotLimits | None = None, key: byt
     if key is not None:
         check_signature(manifest, key, mf)
     held = manifest.get("methods") or []
-    if not held or not isinstance(held, list) or set(held) - set(METHODS):
-        raise BundleError(f"{mf}: field 'methods' is {held!r}, expected some of {sorted(METHODS)}")
+    if not held or not isinstance(held, list) or not all(isinstance(m, str) for m in held):
+        raise BundleError(f"{mf}: field 'methods' is {held!r}, expected a list of method names")
+    unheld = [m for m in (methods or ()) if m not in held]
+    if unheld:
+        raise BundleError(f"{path}: the bundle holds {held}, not {unheld}")
+    # Only the methods asked for are built (a preset's rules checked): a bad one does not stop the others.
+    wanted = list(manifest_methods(manifest, mf, held if methods is None else list(methods)).values())
     files = manifest.get("files")
     if not isinstance(files, dict):
         raise BundleError(f"{mf}: field 'files' is missing")
-    for name in map(model_file, networks_of(held)):
+    for name in map(model_file, networks_of(wanted)):
         if name not in files:
             raise BundleError(f"{mf}: field 'files' lists no checksum for {name}")
     present = {p.name for p in path.iterdir()} - {MANIFEST}
@@ -220,17 +247,16 @@ def read_manifest(path, methods=None, robot: RobotLimits | None = None, key: byt
     if unknown:
         raise BundleError(f"{path / unknown[0]}: not listed in the manifest (a bundle holds only what it lists; "
                           f"unknown: {unknown})")
-    wanted = held if methods is None else list(methods)
     for meth in wanted:
-        lacking = [k for k in networks_of([meth]) if model_file(k) not in files]
+        lacking = [k for k in meth.networks if model_file(k) not in files]
         if lacking:
-            raise BundleError(f"{path}: the bundle holds {held} (networks {sorted(files)}), not the {lacking} "
-                              f"that {meth!r} needs")
+            raise BundleError(f"{path}: the bundle holds {manifest['methods']} (networks {sorted(files)}), not the "
+                              f"{lacking} that {meth.name!r} needs")
     for meth in wanted:
-        check_views(manifest, get_method(meth), mf)
-        problems = get_method(meth).manifest_problems(manifest)
+        check_views(manifest, meth, mf)
+        problems = meth.manifest_problems(manifest)
         if problems:
-            raise BundleError(f"{mf}: {problems[0]} (method {meth!r})")
+            raise BundleError(f"{mf}: {problems[0]} (method {meth.name!r})")
     for name in map(model_file, networks_of(wanted)):
         f = path / name  # only the files of the methods asked for are read
         if not f.is_file():
@@ -274,7 +300,7 @@ def load_bundle(path, methods=None, robot: RobotLimits | None = None, key: bytes
     path = Path(path)
     manifest = read_manifest(path, methods, robot, key)
     models = {}
-    for name in networks_of(methods or manifest["methods"]):
+    for name in networks_of(manifest_methods(manifest, path / MANIFEST, methods or manifest["methods"]).values()):
         try:
             models[name] = OnnxNetwork(path / model_file(name), threads)
         except Exception as e:  # a checksum-verified file that is no ONNX model this runtime reads

@@ -13,7 +13,7 @@ import torch
 from torch.export import Dim
 
 from ehil.deploy.bundle import FORMAT, MANIFEST, SCHEMA_VERSION, manifest_digest, model_file, sha256, sign, signing_key
-from ehil.policy.methods import METHODS, get_method
+from ehil.policy.methods import FillPacedEhil, get_method
 from ehil.vocabulary import FPS, PHASE_NAMES, PIXEL_MAX, PIXEL_MEAN, PIXEL_STD, state_names
 
 ONNX_OPSET = 18  # operators as of ONNX 1.13 (2022): every ONNX Runtime since 1.14 runs them
@@ -31,20 +31,27 @@ def export_onnx(module: torch.nn.Module, example: torch.Tensor, path: Path, outp
 
 
 def write_bundle(out_dir, models_dir, limits, lam: float | None, resolution, fps: int = FPS, extra: dict | None = None,
-                 methods=("ehil", "bc"), key: bytes | None = None) -> Path:
-    """Export the trained networks of ``models_dir`` for ``methods`` and write the manifest.
-    ``resolution`` is the networks' input (width, height); ``lam`` B(.)'s lambda (None only for
-    methods that read none, such as BC alone); ``extra`` adds provenance and metrics; ``key``
-    signs the manifest (default: the configured key, if any)."""
+                 methods=("ehil", "bc"), key: bytes | None = None, demonstrators: dict | None = None) -> Path:
+    """Export the trained networks of ``models_dir`` for ``methods`` (names, or Method objects) and
+    write the manifest. ``resolution`` is the networks' input (width, height); ``lam`` B(.)'s
+    lambda (None only for methods that read none, such as BC alone); ``demonstrators`` where the
+    operators slowed down (``read_demonstrators``: the fill-paced presets stop by it); ``extra``
+    adds provenance and metrics; ``key`` signs the manifest (default: the configured key, if any)."""
     out_dir, models_dir = Path(out_dir), Path(models_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    if not methods or set(methods) - set(METHODS):
-        raise ValueError(f"methods {sorted(methods)}: expected some of {sorted(METHODS)}")
-    if lam is None and any(get_method(m).uses_lambda for m in methods):
-        raise ValueError(f"methods {list(methods)}: a lambda for B(.) is needed (stage tune_lambda chooses it)")
+    if not methods:
+        raise ValueError("methods: none given")
+    methods = [get_method(m) for m in methods]
+    if lam is None and any(m.uses_lambda for m in methods):
+        raise ValueError(f"methods {[m.name for m in methods]}: a lambda for B(.) is needed (stage tune_lambda "
+                         f"chooses it)")
+    paced = [m for m in methods if isinstance(m, FillPacedEhil)]
+    if paced and demonstrators is None:
+        raise ValueError(f"methods {[m.name for m in paced]}: where the demonstrators slowed down is needed "
+                         f"(demonstrators: the label stage's demonstrators.json)")
     exported, info = {}, {}
     for method in methods:
-        modules, minfo = get_method(method).export_modules(models_dir)
+        modules, minfo = method.export_modules(models_dir)
         for e in modules:  # a network several methods run on (every EHIL variant's F1, F2, F3) is exported once
             exported[e.name] = e
         for k, v in minfo.items():
@@ -77,7 +84,10 @@ def write_bundle(out_dir, models_dir, limits, lam: float | None, resolution, fps
                          "box_units": "x0, y0, x1, y1 as fractions of the frame, cropped before the resize"}
                   for name, v in views.items()},
         "classes": {"phase": list(PHASE_NAMES), "state": state_names(n_states)},
-        "methods": list(methods),
+        "methods": [m.name for m in methods],
+        # Each preset's config: its fill network and its rules with every setting (the runtime builds it from these).
+        "method_configs": {m.name: m.config() for m in paced},
+        **({"demonstrators": {k: demonstrators[k] for k in ("retreat_fill", "overshoot", "episodes")}} if paced else {}),
         "models": {e.name: {**e.doc, "outputs": list(e.outputs)} for e in exported},
         "onnx_opset": ONNX_OPSET,
         "files": files,

@@ -18,10 +18,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ehil.deploy.bundle import Bundle, load_bundle
+from ehil.deploy.bundle import Bundle, load_bundle, manifest_methods
 from ehil.policy.constraints import SafetyLimits
 from ehil.policy.controller import Decision
-from ehil.policy.methods import METHODS, get_method
 from ehil.vocabulary import crop_view
 
 MIN_SIDE = 8
@@ -58,11 +57,12 @@ class Runtime:
     """A method of a bundle (``method``: its name in the registry) stepping on camera frames."""
 
     def __init__(self, bundle: Bundle, method: str = "ehil", lam: float | None = None, on_bad_frame: str = "raise"):
-        if method not in METHODS:
-            raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
+        if method not in bundle.manifest["methods"]:
+            raise ValueError(f"method must be one of the bundle's {sorted(bundle.manifest['methods'])}, got {method!r}")
         if on_bad_frame not in ("raise", "hold"):
             raise ValueError(f"on_bad_frame must be 'raise' or 'hold', got {on_bad_frame!r}")
-        self.method = get_method(method)
+        # Built from the manifest alone (a preset: its method_configs entry, the fill network and the rules).
+        self.method = manifest_methods(bundle.manifest, bundle.path, [method])[method]
         missing = [k for k in self.method.networks if k not in bundle.models]
         if missing:  # a variant runs on its base method's networks
             raise ValueError(f"{bundle.path}: the bundle holds {bundle.manifest['methods']} (networks "

@@ -149,7 +149,7 @@ def aggregate_round(cfg, models_dir, labels_dir, network: str = "fill_dagger",
     from ehil.deploy.export import write_bundle
     from ehil.evaluation.lambda_tuning import read_tuned_lambda
     from ehil.policy.constraints import limits_from_labels
-    from ehil.policy.methods import get_method
+    from ehil.policy.methods import get_method, read_demonstrators
     from ehil.sim.world import PhysicsConfig
 
     node = cfg.train[network]
@@ -165,7 +165,8 @@ def aggregate_round(cfg, models_dir, labels_dir, network: str = "fill_dagger",
     limits = limits_from_labels(labels_dir, cfg.deploy.alpha_quantile)
     with tempfile.TemporaryDirectory() as tmp:
         write_bundle(tmp, models_dir, limits, read_tuned_lambda(models_dir), cfg.data.ingest.resolution,
-                     int(cfg.data.ingest.fps), methods=(method.name,))
+                     int(cfg.data.ingest.fps), methods=(method,),
+                     demonstrators=read_demonstrators(labels_dir))
         records, index = collect(tmp, trials, r.out_dir, views.pop(), int(r.keep_stride), float(r.keep_above),
                                  PhysicsConfig(**to_dict(cfg.world.physics)), cfg.world.resolution,
                                  int(cfg.evaluate.workers), progress)

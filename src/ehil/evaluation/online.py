@@ -33,7 +33,7 @@ from ehil.deploy.runtime import Runtime
 from ehil.evaluation.lambda_tuning import read_tuned_lambda
 from ehil.plotting import pyplot, save_figure
 from ehil.policy.constraints import limits_from_labels
-from ehil.policy.methods import get_method
+from ehil.policy.methods import get_method, read_demonstrators
 from ehil.rollout.trial import Trial, mid_state_ml, run_trial, topped_up, write_trial_video
 from ehil.sim.scenes import get_scene
 from ehil.sim.world import SPILL_CAUSES, Perturbations, PhysicsConfig
@@ -225,7 +225,8 @@ def evaluate_models(cfg, models_dir, labels_dir, trials: list[Trial], methods=("
     lam = read_tuned_lambda(models_dir) if any(get_method(m).uses_lambda for m in methods) else None
     ev = cfg.evaluate
     with tempfile.TemporaryDirectory() as tmp:
-        write_bundle(tmp, models_dir, limits, lam, cfg.data.ingest.resolution, int(cfg.data.ingest.fps), methods=methods)
+        write_bundle(tmp, models_dir, limits, lam, cfg.data.ingest.resolution, int(cfg.data.ingest.fps), methods=methods,
+                     demonstrators=read_demonstrators(labels_dir, required=False))
         files = read_manifest(tmp)["files"]
         records, traces = run_trials(tmp, trials, PhysicsConfig(**to_dict(cfg.world.physics)), cfg.world.resolution,
                                      int(ev.workers), video_dir, progress)

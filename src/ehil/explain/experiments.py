@@ -94,12 +94,13 @@ class GoalReading:
 def goal_reading(method, manifest: dict, n_states: int, min_run: int) -> GoalReading:
     """The paper's EHIL stops on F2's state N (Algorithm 2's slowing down); a method with a fill
     network stops once it reads the fill the demonstrators slowed down at (the manifest's
-    ``retreat_fill``) for its ``consecutive_frames``."""
+    ``demonstrators.retreat_fill``) for its fill stop's ``frames`` (one, without a fill stop)."""
     fill = getattr(method, "fill_network", None)
     if fill:
-        f = manifest["models"][fill]
-        return GoalReading(f"{fill} reads {float(f['retreat_fill']):.3f} full", f"{fill}_pred", "fill",
-                           float(f["retreat_fill"]), int(f["consecutive_frames"]), fill, method.views[fill])
+        at = float(manifest["demonstrators"]["retreat_fill"])
+        frames = next((r.frames for r in method.rules if r.name == "fill_stop"), 1)
+        return GoalReading(f"{fill} reads {at:.3f} full", f"{fill}_pred", "fill", at, int(frames), fill,
+                           method.views[fill])
     return GoalReading("F2 reaches N", "state_pred", "state", float(n_states), int(min_run), "state")
 
 

@@ -14,9 +14,11 @@ the bundle, the evaluations and the sweep ask the method; none of them compares 
     method.table3(rows)                   # its columns of Table III
     method.params()                       # its class, networks and controller settings: a run's MLflow params
 
-A variant is a configuration of a method: a subclass (or the same class with other
-constructor arguments) registered under its own name with ``register``, and a
-``conf/method/<name>.yaml`` naming it. The paper's EHIL and BC stay registered as they are.
+A variant is configuration, not a subclass: the fill-paced EHIL (``FillPacedEhil``) is one
+class, and each of its presets is a ``conf/method/<name>.yaml`` that names its fill network and
+lists its rules with every setting (``ehil.policy.rules``). The paper's EHIL and BC, and EHIL
+with F2 on the target's view, are classes registered as they are. A bundle's manifest carries
+each preset's config (``method_configs``): the runtime builds the method from the manifest alone.
 
 A robot runs a method with numpy, OpenCV and ONNX Runtime alone: what needs torch or pandas
 (loading, exporting and evaluating the trained networks) imports them when it is called.
@@ -25,10 +27,12 @@ A robot runs a method with numpy, OpenCV and ONNX Runtime alone: what needs torc
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ehil.policy.constraints import SafetyLimits
-from ehil.policy.controller import BcController, Decision, EhilController, FillPacedController, FillStopController
+from ehil.policy.controller import BcController, Decision, EhilController, FillPacedController
+from ehil.policy.rules import build_rules, rules_config
 from ehil.vocabulary import FPS, PHASE_NAMES, model_path
 
 if TYPE_CHECKING:
@@ -59,14 +63,12 @@ class Method:
     uses_lambda: bool = False  # whether its control law reads B(.)'s lambda (tuned by stage tune_lambda)
     views: dict = {}  # network -> the named view (a crop of the frame, the manifest's "views") it reads
     controller_class: type | None = None  # the class of its control law (``controller`` builds one)
-    controller_settings: dict = {}  # a variant's own settings of its controller_class
 
     def params(self) -> dict:
         """What sets it apart beyond its name, as MLflow params: a run of it logs these (evaluate_online's
-        run of each method, a sweep's job), so MLflow's compare view lists how the variants differ."""
+        run of each method, a sweep's job), so MLflow's compare view lists how the methods differ."""
         return {"method.class": type(self).__name__, "method.networks": ",".join(self.networks),
-                "method.controller": getattr(self.controller_class, "__name__", ""),
-                **{f"method.controller.{k}": v for k, v in self.controller_settings.items()}}
+                "method.controller": getattr(self.controller_class, "__name__", "")}
 
     def load_networks(self, models_dir) -> dict:
         """kind -> (network in eval mode, its saved document)."""
@@ -314,58 +316,121 @@ class EhilTargetView(Ehil):
         return [str(s) for s in range(int(nets["state_target"][1]["n_states"]) + 2)]
 
 
-class EhilFillStop(Ehil):
-    """The paper's EHIL with a stop read from the fill: a fill network reads the target's fill
-    V / V_all from the target's view (``data.target_view``) and, while pouring, moves the phase to
-    slowing down once the target is as full as the demonstrators' was when they began to slow
-    down (``FillStopController``). Issue 12's diagnosis: F1 and F2 learned "slowing down" from
-    frames of an operator already slowing (the cup tilting back, the stream thinning), which the
-    robot shows only after they fire, so in the closed loop they fire late and bowls overflow.
-    The fill is what the operator slowed down for, and it looks the same whoever pours.
-    F1, F2, F3 on f(.), B(.) with the same lambda, M(.) and the rest of Algorithm 2 are the paper's."""
+# Fill network -> the stages that train it, after the paper's EHIL's: train_fill starts from the
+# target-view F2 (it already reads the fill there); each round of data aggregation (DAgger) rolls
+# out its preset (``train.<network>.rollouts.method``) on the network before it and trains on what
+# that preset visited.
+FILL_NETWORKS = {
+    "fill": ("train_state_target", "train_fill"),
+    "fill_dagger": ("train_state_target", "train_fill", "aggregate_fill", "train_fill_dagger"),
+    "fill_dagger2": ("train_state_target", "train_fill", "aggregate_fill", "train_fill_dagger", "aggregate_fill2",
+                     "train_fill_dagger2"),
+    "fill_dagger3": ("train_state_target", "train_fill", "aggregate_fill", "train_fill_dagger", "aggregate_fill2",
+                     "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3"),
+}
 
-    name = "ehil_fill_stop"
-    fill_network = "fill"  # models/<fill_network>: which fill network reads the fill (also its bundle file's stem)
-    networks = (*Ehil.networks, "fill")
-    training_stages = (*Ehil.training_stages, "train_state_target", "train_fill")  # fill starts from state_target
-    views = {"fill": "target"}
+ALGORITHM = "fill_paced_ehil"  # a method config's ``algorithm`` that builds a FillPacedEhil
+DEMONSTRATORS = "demonstrators.json"  # the label stage's statistics of where the operators slowed down
+
+
+def read_demonstrators(labels_dir, required: bool = True) -> dict | None:
+    """Where the demonstrators slowed down (``retreat_fill``) and what arrived after (``overshoot``):
+    the label stage's ``demonstrators.json``, which the fill-paced presets' stops read (None, if not
+    ``required``, where recordings without the target's volume left none)."""
+    import json
+
+    path = Path(labels_dir) / DEMONSTRATORS
+    if not path.is_file():
+        if not required:
+            return None
+        raise FileNotFoundError(f"{path}: missing (the label stage writes it when the recordings have the target's "
+                                f"volume, gt_target_ml; the fill-paced methods stop by it)")
+    doc = json.loads(path.read_text())
+    for key in ("retreat_fill", "overshoot", "episodes"):
+        if not isinstance(doc.get(key), (int, float)) or isinstance(doc.get(key), bool):
+            raise ValueError(f"{path}: field {key!r} is {doc.get(key)!r}, expected a number")
+    return doc
+
+
+class FillPacedEhil(Ehil):
+    """The paper's EHIL with a fill network that reads the target's fill V / V_all from its view
+    (``data.target_view``), and a controller (``FillPacedController``) that runs an ordered list of
+    rules on that reading before Algorithm 2 (``ehil.policy.rules``). Issue 12's diagnosis: F1 and
+    F2 learned "slowing down" from frames of an operator already slowing (the cup tilting back, the
+    stream thinning), which the robot shows only after they fire, so in the closed loop they fire
+    late and bowls overflow. The fill is what the operator slowed down for, and it looks the same
+    whoever pours. F1, F2, F3 on f(.), B(.) with the same lambda and M(.) are the paper's.
+
+    One class, many presets: ``conf/method/<name>.yaml`` names the fill network and lists the rules
+    with every setting (``docs/fill_controller.md`` tells what each fixed). The shipped method is
+    the preset ``ehil_fill_ends_pour``."""
+
+    uses_lambda = True
+    controller_class = FillPacedController
+    classifiers = {}  # the paper's F1 and F2, drawn once, as ehil's
+    ordinal = ()
+
+    def __init__(self, name: str, fill_network: str, rules, doc: str = ""):
+        if fill_network not in FILL_NETWORKS:
+            raise ValueError(f"method {name}: fill_network {fill_network!r}, expected one of {sorted(FILL_NETWORKS)}")
+        try:
+            self.rules = build_rules(rules)
+        except ValueError as e:
+            raise ValueError(f"method {name}: {e}") from None
+        self.name, self.fill_network, self.doc = str(name), str(fill_network), str(doc or "")
+        self.networks = (*Ehil.networks, self.fill_network)
+        self.training_stages = (*Ehil.training_stages, *FILL_NETWORKS[self.fill_network])
+        self.views = {self.fill_network: "target"}
+
+    @classmethod
+    def from_config(cls, cfg) -> "FillPacedEhil":
+        """From a method's config (``conf/method/<name>.yaml``, or the manifest's ``method_configs``)."""
+        cfg = dict(cfg)
+        unknown = sorted(set(cfg) - {"name", "algorithm", "fill_network", "rules", "doc"})
+        if unknown:
+            raise ValueError(f"method {cfg.get('name')}: unknown keys {unknown}")
+        return cls(cfg["name"], cfg["fill_network"], cfg.get("rules") or {}, cfg.get("doc", ""))
+
+    def config(self) -> dict:
+        """Its config, as ``from_config`` reads it (what the bundle's manifest carries)."""
+        return {"name": self.name, "algorithm": ALGORITHM, "fill_network": self.fill_network,
+                "rules": rules_config(self.rules)}
+
+    def params(self) -> dict:
+        return {"method.class": type(self).__name__, "method.networks": ",".join(self.networks),
+                "method.controller": self.controller_class.__name__, "method.fill_network": self.fill_network,
+                "method.rules": ",".join(r.name for r in self.rules),
+                **{f"method.rules.{r.name}.{k}": v for r in self.rules for k, v in r.settings().items()}}
 
     def export_modules(self, models_dir):
         exported, info = super().export_modules(models_dir)
-        net, doc, view = load_view_network(models_dir, self.fill_network, self.training_stages[-1])
+        stage = self.training_stages[-1]
+        net, doc, view = load_view_network(models_dir, self.fill_network, stage)
         exported.append(Exported(self.fill_network, net, view["name"], ("fill",), {
-            "input": f"view {view['name']!r} batch", "output": "the target's fill V / V_all", "view": view["name"],
-            "retreat_fill": float(doc["retreat_fill"]), "overshoot": float(doc["overshoot"]),
-            "consecutive_frames": int(doc["consecutive_frames"])}))
+            "input": f"view {view['name']!r} batch", "output": "the target's fill V / V_all", "view": view["name"]}))
         return exported, {**info, "views": view_manifest(view)}
 
     def manifest_problems(self, manifest):
-        field = f"models.{self.fill_network}"
-        f = (manifest.get("models") or {}).get(self.fill_network)
-        if not isinstance(f, dict):
-            return [f"field '{field}' is missing (the fill network's description)"]
+        d = manifest.get("demonstrators")
+        if not isinstance(d, dict):
+            return [f"field 'demonstrators' is missing (where the operators slowed down: the label stage's "
+                    f"{DEMONSTRATORS}; method {self.name} stops by it)"]
         problems = []
         for key, low in (("retreat_fill", "0 < "), ("overshoot", "0 <= ")):
-            v = f.get(key)
+            v = d.get(key)
             number = isinstance(v, (int, float)) and not isinstance(v, bool) and v == v
             if not number or not (0 < v <= 1 if key == "retreat_fill" else 0 <= v <= 1):
-                problems.append(f"field '{field}.{key}' is {v!r}, expected a fraction of the capacity, {low}x <= 1")
-        n = f.get("consecutive_frames")
-        if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= 25:
-            problems.append(f"field '{field}.consecutive_frames' is {n!r}, expected 1 to 25 frames")
-        if not problems and f["overshoot"] >= f["retreat_fill"]:
-            problems.append(f"field '{field}.overshoot' is {f['overshoot']!r}, expected less than retreat_fill "
-                            f"{f['retreat_fill']!r}")
+                problems.append(f"field 'demonstrators.{key}' is {v!r}, expected a fraction of the capacity, {low}x <= 1")
+        if not problems and d["overshoot"] >= d["retreat_fill"]:
+            problems.append(f"field 'demonstrators.overshoot' is {d['overshoot']!r}, expected less than retreat_fill "
+                            f"{d['retreat_fill']!r}")
         return problems
 
-    controller_class = FillStopController
-
     def controller(self, limits, manifest, lam=None):
-        f = manifest["models"][self.fill_network]
+        d = manifest["demonstrators"]
         return self.controller_class(limits, float(manifest["lambda"] if lam is None else lam),
-                                     int(manifest.get("fps", FPS)), retreat_fill=float(f["retreat_fill"]),
-                                     overshoot=float(f["overshoot"]), frames=int(f["consecutive_frames"]),
-                                     **self.controller_settings)
+                                     int(manifest.get("fps", FPS)), retreat_fill=float(d["retreat_fill"]),
+                                     overshoot=float(d["overshoot"]), rules=self.rules)
 
     def infer(self, models, inputs):
         out = super().infer(models, inputs)
@@ -375,7 +440,7 @@ class EhilFillStop(Ehil):
     def decide(self, controller, outputs):
         return controller.decide(outputs["phase_probs"], outputs["state_probs"], outputs["omega"], outputs["fill"])
 
-    # Offline it adds the fill network's column, fill_pred, and its errors in Table III's rows;
+    # Offline it adds the fill network's column, <fill_network>_pred, and its errors in Table III's rows;
     # F1, F2 and F3 are the paper's EHIL's (evaluated as "ehil" beside it).
     def prepare_labels(self, labels, nets, dataset_dir=None):
         from ehil.data.label import fill_fractions  # pandas, as above
@@ -402,204 +467,6 @@ class EhilFillStop(Ehil):
         pred, top = g[f"{net}_pred"], g.fill >= 0.8
         return {f"{net}_mae_above_80pct": (pred[top] - g.fill[top]).abs().mean() if top.any() else float("nan")}
 
-    classifiers = {}  # the paper's F1 and F2, drawn once, as ehil's
-    ordinal = ()
-
-
-
-
-class EhilFillDagger(EhilFillStop):
-    """``ehil_fill_stop`` with its fill network after one round of data aggregation (DAgger): stage
-    aggregate_fill runs ehil_fill_stop on the training scenes and keeps the target's view of every
-    state it visits, labelled with the true fill (the scale on a rig); stage train_fill_dagger trains
-    the fill network on those and the demonstrations (``ehil.evaluation.aggregate``). Issue 12: the
-    demonstrations show a target above 93 % full only under a thinning stream, the robot's frames
-    there show a full one, and the fill network read them low. The stop rule and everything else
-    are ehil_fill_stop's."""
-
-    name = "ehil_fill_dagger"
-    fill_network = "fill_dagger"
-    networks = (*Ehil.networks, "fill_dagger")
-    training_stages = (*EhilFillStop.training_stages, "aggregate_fill", "train_fill_dagger")
-    views = {"fill_dagger": "target"}
-
-
-class EhilFillPaced(EhilFillDagger):
-    """``ehil_fill_dagger`` whose pouring is paced by the fill reading (``FillPacedController``):
-    before the stop, the state is the fill's (s = 1 + floor(fill N)) instead of F2's, and F1 may
-    move on to slowing down or leaving only within ``margin`` of the stop. Issue 12: F1 and F2 read
-    a target that is not empty at the start as the end of a pour (the demonstrations all start
-    empty), so the robot never poured (Table IV's C1, C3), and F1 slowed down early on seen scenes
-    (underfills). F3 on F2's f(.), B(.) with the same lambda, M(.) and the stop are ehil_fill_dagger's."""
-
-    name = "ehil_fill_paced"
-    controller_class = FillPacedController
-    # 5 points of the capacity: over twice the fill networks' mean closed-loop error on the seen
-    # scenes at least 80 % full (1.9-2.1 points, breakdowns/diagnose.json fill_reading), chosen
-    # before any trial of this method ran.
-    controller_settings = {"margin": 0.05}
-
-
-class EhilFillStall(EhilFillPaced):
-    """``ehil_fill_paced`` with the stall stop of ``FillPacedController``: while pouring, a fill
-    reading that stopped rising moves the phase to slowing down. Issue 12: in the small bowls the
-    fill network reads a brim-full target a few points low, so the fill stop (0.93 read) can come
-    after the brim, and the drink runs over while the robot keeps pouring; the level no longer
-    rising says so whatever the reading's bias."""
-
-    name = "ehil_fill_stall"
-    controller_settings = {
-        **EhilFillPaced.controller_settings,
-        "stall_frames": 12,  # 0.48 s at 25 Hz: two means of 12 readings each, the reading's frame noise averaged out
-        # A quarter of the slowest rise over 12 frames in any training demonstration's pour above half
-        # full: 0.042 of the capacity (the 249 training episodes' labels, 20,888 windows; none slower).
-        "stall_rise": 0.01,
-        "stall_above": 0.5,  # where that rise was measured
-        # The reading must first have risen this much in the pour (the stream has arrived): without it,
-        # the first exploratory run stopped the pours into a half-full target as they began (Table IV, C1).
-        "stall_after": 0.05,
-    }
-
-
-class EhilFillReckon(EhilFillStall):
-    """``ehil_fill_stall`` with the reckoned stop of ``FillPacedController``: above 0.9 of the
-    capacity the stop goes by the fill reckoned at the rate the fill network read below it.
-    Issue 12: near the brim the fill network compresses the level (at 0.95 full and more it reads
-    a bowl 3-9 points low in the closed loop), so the fill stop came after the brim in the small
-    bowls (scene 21: 13 of 20 overflowed), and the stall stop only once the level stood still."""
-
-    name = "ehil_fill_reckon"
-    controller_settings = {
-        **EhilFillStall.controller_settings,
-        "reckon_frames": 25,  # 1 s at 25 Hz: the rate of the last second the reading is trusted
-        # Up to 0.9 the round-1 fill network's reading of the training scenes' rollouts (data/fill_rollouts:
-        # 5,896 pouring frames of 80 pours, world seeds no suite uses) keeps its mid-range bias (+0.010 to
-        # +0.016 of the capacity from 0 to 0.9); above it the bias falls, -0.009 at 0.9-0.95, -0.086 above 0.95.
-        # From 0.3 the stream has arrived (and a target that is not empty at the start is in the band).
-        "reckon_band": (0.3, 0.9),
-    }
-
-
-class EhilFillReckonDagger2(EhilFillReckon):
-    """``ehil_fill_reckon`` with its fill network after a second round of data aggregation
-    (DAgger): stage aggregate_fill2 runs ehil_fill_reckon on the training scenes and keeps the
-    target's view of every state it visits, labelled with the true fill; stage train_fill_dagger2
-    trains round 1's network on those, round 1's and the demonstrations. DAgger's next round
-    (issue 12: rate against rounds): round 1 kept the states ehil_fill_stop visited on train_fill's
-    network (57 of its 80 rollouts poured, 15 overflowed); the controller now deployed stops by
-    other rules on another network, so it visits other states, near the brim most of all, where the
-    network read small bowls low. The rules and their settings are ehil_fill_reckon's."""
-
-    name = "ehil_fill_reckon_dagger2"
-    fill_network = "fill_dagger2"
-    networks = (*Ehil.networks, "fill_dagger2")
-    training_stages = (*EhilFillDagger.training_stages, "aggregate_fill2", "train_fill_dagger2")
-    views = {"fill_dagger2": "target"}
-
-
-class EhilFillLead(EhilFillReckonDagger2):
-    """``ehil_fill_reckon_dagger2`` with the lead stop of ``FillPacedController`` and the stall
-    stop only near the brim. Issue 12: in Table IV's C7 (an 86-ml bowl, drink added while it
-    pours) the bowl filled at about twice the demonstrators' rate at the stop (0.17-0.25 of the
-    capacity a second, the demonstrations 0.10-0.14; why, not traced), so the drink still to come
-    after a stop at the demonstrators' fill
-    ran over the brim (8 of 10); and the stall stop ended pours at half full where the reading,
-    not the level, stood still (ice in the target, C6 and C8: 6 underfills). The networks, the
-    other rules and their settings are ehil_fill_reckon_dagger2's."""
-
-    name = "ehil_fill_lead"
-    controller_settings = {
-        **EhilFillReckonDagger2.controller_settings,
-        # What arrived after the demonstrators began to slow down over their rate in the second before
-        # (the 249 training episodes' labels: median 0.28 s, quartiles 0.24-0.32; their rate then 0.10-0.14
-        # of the capacity a second). The robot's own, on round 2's rollouts (data/fill_rollouts2, the 67 of
-        # 80 that did not overflow): median 0.27 s.
-        "lead_s": 0.28,
-        # An overflow needs a brim-full target: both rounds' rollouts of the training scenes (world seeds no
-        # suite uses) read a target at least 95 % full no lower than 0.84 (197 pouring frames); 0.75 leaves
-        # 9 points for scenes they never showed. Below it a reading that stops rising is the reading's fault.
-        "stall_above": 0.75,
-    }
-
-
-class EhilFillLeadDagger3(EhilFillLead):
-    """``ehil_fill_lead`` with its fill network after a third round of data aggregation: stage
-    aggregate_fill3 runs ehil_fill_lead on the training scenes, a quarter of its pours into an
-    empty target and the rest in Table IV's situations (a target not empty at the start, drink or
-    ice added while it pours), and stage train_fill_dagger3 trains round 2's network on those,
-    the earlier rounds' and the demonstrations. Issue 12: the demonstrations and both earlier
-    rounds poured into empty targets, and the fill network read what they never showed wrongly:
-    a still target 0.31 full as 0.05 (C3), ice floating in it 4 points off. The rules and their
-    settings are ehil_fill_lead's."""
-
-    name = "ehil_fill_lead_dagger3"
-    fill_network = "fill_dagger3"
-    networks = (*Ehil.networks, "fill_dagger3")
-    training_stages = (*EhilFillReckonDagger2.training_stages, "aggregate_fill3", "train_fill_dagger3")
-    views = {"fill_dagger3": "target"}
-
-
-class EhilFillTiltBack(EhilFillLeadDagger3):
-    """``ehil_fill_lead_dagger3`` whose slowing down may tilt the cup back below the phase's
-    demonstrated tilts (``FillPacedController.free_tilt_back``). Issue 12: M(.) holds theta within
-    each phase's range of the demonstrations (widened to the tilt it starts from, so it never
-    jumps); every demonstration slowed down with its source cup tilted at least 1.089 rad
-    (data/labelled/deploy_stats.json), most of its drink gone. A source fuller than theirs at the
-    stop (Table IV's C4: a big cylinder a fifth full at the start) still pours below that tilt,
-    and the clamp held it there while the stream ran on (8 of 10 C4 pours; 5 of them overflowed,
-    by 2.6 to 19.4 ml). Tilting back only lessens the stream. The networks, the other rules and
-    their settings are ehil_fill_lead_dagger3's."""
-
-    name = "ehil_fill_tilt_back"
-    controller_settings = {**EhilFillLeadDagger3.controller_settings, "free_tilt_back": True}
-
-
-class EhilFillStreamTilt(EhilFillTiltBack):
-    """``ehil_fill_tilt_back`` whose tilt follows the stream where F3 misreads the pour: slowing
-    down begins with the cup tilting back at least as fast as the slowest demonstrator's did, and
-    a stream thinner than any demonstration's at a tilt below theirs tilts the cup on (the onset
-    and the thin-stream rule of ``FillPacedController``). Issue 12: F3 acts on F2's features,
-    which show the target's fill, and the demonstrators' omega at each fill belongs to their
-    source's state then. When a fill rule stops the pour, F3 still sees a pouring frame and asks
-    to tilt on, and M(.) made that state N's slowest tilt back (-0.021 rad/s): the stream ran on for
-    0.4 s (Table IV's C3, a bowl a third full at the start: 7 ml more after a stop at 0.91). Into a
-    target half full at the start (C1) F3 asks to tilt back, and M(.) made that the state's slowest
-    tilt on: the cup crept from 0.28 to 0.58 rad in 20 s, pouring a tenth of a demonstration's
-    rate, until the stall stop ended it at 0.71-0.80 full. The networks, the other rules and their
-    settings are ehil_fill_tilt_back's."""
-
-    name = "ehil_fill_stream_tilt"
-    controller_settings = {
-        **EhilFillTiltBack.controller_settings,
-        # The 249 training demonstrations' labels (data/labelled): their mean omega over their first 12 frames
-        # (0.48 s) of slowing down, median -0.094 rad/s, the slowest -0.0515 (over 6 frames -0.072, over 25 -0.042).
-        "onset_frames": 12,
-        "onset_omega": -0.0515,
-        # The same demonstrations while pouring with the target 30-90 % full (33,683 frames, the reckoned stop's
-        # band): the true fill rose at least 0.040 of the capacity in 12 frames (0.5 % quantile 0.043), with the
-        # cup tilted at least 0.787 rad. A slower rise at a lower tilt is a stream none of them poured.
-        "thin_frames": 12,
-        "thin_rise": 0.040,
-        "thin_below": 0.787,
-    }
-
-
-class EhilFillEndsPour(EhilFillStreamTilt):
-    """``ehil_fill_stream_tilt`` in which only the fill ends pouring: F1's slowing down and leaving
-    are held back while the fill is read below the stop (``margin`` 0 instead of 0.05), so pouring
-    ends by the fill, reckoned, lead or stall stop. Issue 12: on 240 trials of the success and
-    adaptability suites at world seeds no suite uses (``evaluate.seed`` 90000, the shipped
-    variant's networks), 75 of ``ehil_fill_stream_tilt``'s pours ended by F1's slowing down within
-    the margin, and 17 of them underfilled, F1 slowing down at a true fill of 0.83-0.88 (the
-    demonstrators began to slow down at 0.877 and more: the 249 training episodes' labels). What
-    arrived after F1's slowing down (0.023 of the capacity, median) was less than after the fill's
-    stops (0.036), whose slowing down begins at the slowest demonstrator's tilt back.
-    The margin was the fill network's backup where it read low; the reckoned, lead and stall stops
-    read the fill near the brim since. The networks and other rules are ehil_fill_stream_tilt's."""
-
-    name = "ehil_fill_ends_pour"
-    controller_settings = {**EhilFillStreamTilt.controller_settings, "margin": 0.0}
-
 
 METHODS: dict[str, Method] = {}
 
@@ -615,17 +482,7 @@ def register(method: Method) -> Method:
 register(Ehil())
 register(Bc())
 register(EhilTargetView())
-register(EhilFillStop())
-register(EhilFillDagger())
-register(EhilFillPaced())
-register(EhilFillStall())
-register(EhilFillReckon())
-register(EhilFillReckonDagger2())
-register(EhilFillLead())
-register(EhilFillLeadDagger3())
-register(EhilFillTiltBack())
-register(EhilFillStreamTilt())
-register(EhilFillEndsPour())
+
 
 
 def networks_of(methods) -> list[str]:
@@ -639,10 +496,74 @@ def view_datasets(cfg, methods) -> dict:
     return {v: str(cfg.data[f"{v}_view"].out_dir) for m in methods for v in get_method(m).views.values()}
 
 
+def preset_path(name: str, conf_dir=None) -> Path:
+    """Where a preset of the fill-paced EHIL is written: ``conf/method/<name>.yaml``."""
+    from ehil.config import repo_root
+
+    return Path(conf_dir or repo_root() / "conf") / "method" / f"{name}.yaml"
+
+
+def method_from_config(cfg) -> Method:
+    """The method a config describes (``conf/method/<name>.yaml``, a config's ``method`` node, or a
+    bundle manifest's ``method_configs`` entry): a preset of the fill-paced EHIL builds one; the
+    paper's methods are named alone."""
+    cfg = dict(cfg)
+    if cfg.get("algorithm") == ALGORITHM:
+        return FillPacedEhil.from_config(cfg)
+    if cfg.get("name") not in METHODS:
+        raise ValueError(f"method {cfg.get('name')!r}: not a registered method and no algorithm {ALGORITHM!r} "
+                         f"(expected one of {sorted(METHODS)} or a preset)")
+    return METHODS[cfg["name"]]
+
+
+def _load_preset(path: Path) -> Method:
+    import yaml
+
+    try:
+        cfg = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise ValueError(f"{path}: not YAML ({e})") from None
+    if cfg.get("name") != path.stem:
+        raise ValueError(f"{path}: field 'name' is {cfg.get('name')!r}, expected {path.stem!r} (the file's name)")
+    try:
+        return method_from_config(cfg)
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
+
+
+def configure(cfg) -> Method:
+    """Make the config's method (``cfg.method``, with every override a run was given) the one its
+    name means in this process, in place of its preset file: a stage that reads params.yaml
+    evaluates and exports the settings `dvc exp run -S method.rules...` set."""
+    from ehil.config import to_dict
+
+    method = method_from_config(to_dict(cfg.method))
+    if isinstance(method, FillPacedEhil):
+        _CONFIGURED[method.name] = method
+    return method
+
+
+_CONFIGURED: dict[str, Method] = {}
+
+
 def get_method(name) -> Method:
-    """The registered method of this name (a Method passes through)."""
+    """The method of this name: the paper's (registered above), the config's (``configure``), or a
+    preset of the fill-paced EHIL (``conf/method/<name>.yaml``). A Method passes through."""
     if isinstance(name, Method):
         return name
-    if name not in METHODS:
-        raise ValueError(f"method {name!r}: expected one of {sorted(METHODS)}")
-    return METHODS[name]
+    name = str(name)
+    if name in METHODS:
+        return METHODS[name]
+    if name in _CONFIGURED:
+        return _CONFIGURED[name]
+    path = preset_path(name)
+    if path.is_file():
+        return _load_preset(path)
+    raise ValueError(f"method {name!r}: expected one of {known_methods()}")
+
+
+def known_methods(conf_dir=None) -> list[str]:
+    """The methods' names: the paper's and every preset in ``conf/method``."""
+    folder = preset_path("x", conf_dir).parent
+    presets = [p.stem for p in folder.glob("*.yaml")] if folder.is_dir() else []
+    return sorted({*METHODS, *_CONFIGURED, *presets})

@@ -16,7 +16,6 @@ from pathlib import Path
 
 from ehil.deploy.bundle import BundleError
 from ehil.deploy.runtime import Runtime
-from ehil.policy.methods import METHODS
 from ehil.rollout.trial import Trial, run_trial, write_trial_video
 from ehil.vocabulary import CAMERA_RESOLUTION
 
@@ -27,7 +26,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scene", type=int, required=True, help="scene 1-34 (src/ehil/vocabulary/scenes.yaml)")
     ap.add_argument("--goal-ml", type=float, default=None, help="pour this much instead of filling up (EHIL)")
     ap.add_argument("--initial-ml", type=float, default=0.0, help="drink already in the target")
-    ap.add_argument("--method", choices=sorted(METHODS), default="ehil")
+    ap.add_argument("--method", default="ehil", help="one of the bundle's methods (its manifest's 'methods')")
     ap.add_argument("--lambda", dest="lam", type=float, default=None, help="override the bundle's lambda")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--resolution", type=int, nargs=2, default=CAMERA_RESOLUTION, metavar=("W", "H"))

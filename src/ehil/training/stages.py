@@ -31,7 +31,6 @@ from torch.utils.data import DataLoader, TensorDataset
 from ehil import vocabulary
 from ehil.config import paths, to_dict
 from ehil.data.ingest import check_aligned, load_frames
-from ehil.data.label import fill_fractions, retreat_fill
 from ehil.models import io
 from ehil.models.inference import embed_frames
 from ehil.tracking import digest_files, tracking_uri
@@ -285,9 +284,7 @@ def round_augment(cfg, network: str) -> dict:
 def train_fill(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
     """The fill network of method ehil_fill_stop: V / V_all of the target from its view, the trunk
     initialised from the target-view F2's (it already reads the fill there), trained on every
-    phase's frames. Its document carries the view and where the demonstrators began to slow
-    down (``retreat_fill``, ``overshoot``: ``ehil.data.label.retreat_fill`` over the train split),
-    which the method's stop reads."""
+    phase's frames. Its document carries the view it reads."""
     f = cfg.train.fill
     dataset = stage_dataset(cfg, "train_fill")
     check_aligned(paths(cfg)["dataset"], dataset)
@@ -304,10 +301,7 @@ def train_fill(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run
     module = FillModule(net, float(f.lr), float(t.weight_decay), str(t.lr_schedule), float(f.top_fill),
                         float(f.top_weight))
     trainer = fit(cfg, "train_fill", module, data, t.epochs.fill, data_hash, run_id, fast_dev_run)
-    labels = data.rows("train")
-    demos = retreat_fill(labels, fill_fractions(dataset))
-    path = save_model(model_path(cfg, "fill"), net, "fill", cfg, view=view, initialised_from=str(f.init_from),
-                      consecutive_frames=int(f.consecutive_frames), **demos)
+    path = save_model(model_path(cfg, "fill"), net, "fill", cfg, view=view, initialised_from=str(f.init_from))
     return net, trainer, path
 
 
@@ -337,8 +331,7 @@ def _train_fill_round(cfg, network: str, data_hash: str, run_id: str | None, fas
     trainer = fit(cfg, stage, module, data, t.epochs[network], read, run_id, fast_dev_run)
     indexes = [pd.read_parquet(p / "index.parquet", columns=["trial_id", "fill"]) for p in folders]
     index = pd.concat(indexes)
-    keep = ("view", "retreat_fill", "overshoot", "consecutive_frames")
-    path = save_model(model_path(cfg, network), net, "fill", cfg, **{k: doc[k] for k in keep},
+    path = save_model(model_path(cfg, network), net, "fill", cfg, view=doc["view"],
                       initialised_from=str(d.init_from), aggregated={
                           "rounds": len(folders), "rollouts": sum(int(i.trial_id.nunique()) for i in indexes),
                           "frames": int(len(index)),
@@ -351,9 +344,7 @@ def _train_fill_round(cfg, network: str, data_hash: str, run_id: str | None, fas
 def train_fill_dagger(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
     """The fill network after one round of data aggregation (method ehil_fill_dagger): it starts as
     train_fill's network and trains on the demonstrations' frames and on the frames the controller
-    visited in the world (stage aggregate_fill), each labelled with its true fill. Its stop is the
-    demonstrators' (``retreat_fill``, ``overshoot`` of train_fill's document): what the operator
-    slowed down for does not change with the robot's frames."""
+    visited in the world (stage aggregate_fill), each labelled with its true fill."""
     return _train_fill_round(cfg, "fill_dagger", data_hash, run_id, fast_dev_run)
 
 

@@ -1,0 +1,101 @@
+# The laboratory: what exists to decide the design, beside the product (docs/laboratory.md).
+# `dvc repro research/dvc.yaml` runs it; it reads the product pipeline's outputs (dvc.yaml at the
+# root) and writes its own. Its stages run from the project root (wdir) with the root's params.yaml.
+vars:
+  - ../params.yaml
+stages:
+  world_failure_modes:
+    wdir: ..
+    cmd: python pipelines/world_failure_modes.py
+    deps:
+      - pipelines/world_failure_modes.py
+      - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
+      - src/ehil/sim/failure_modes.py
+    params:
+      - seed
+      - world
+    outs:
+      - breakdowns/world_failure_modes.json:  # the whole document; metrics/world_failure_modes.json holds its headline
+          cache: false
+      - plots/world_failure_modes.png
+    metrics:
+      - metrics/world_failure_modes.json:
+          cache: false
+
+  diagnose:
+    wdir: ..
+    cmd: python pipelines/diagnose.py
+    deps:
+      - pipelines/diagnose.py
+      - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/policy
+      - src/ehil/deploy/__init__.py
+      - src/ehil/deploy/bundle.py
+      - src/ehil/deploy/export.py
+      - src/ehil/deploy/runtime.py
+      - src/ehil/rollout
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/online.py
+      - src/ehil/evaluation/lambda_tuning.py
+      - src/ehil/evaluation/diagnose.py
+      - ${data.ingest.out_dir}
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+      - ${train.out_dir}/action
+      - ${train.out_dir}/lambda.json
+      - ${evaluate.out_dir}
+      - plots/offline_predictions.parquet
+    params:
+      - seed
+      - world
+      - deploy.alpha_quantile
+      - evaluate  # the success suite's trials are planned by plan_trials, which reads every suite
+      - data.episodes.operators
+      - data.ingest.resolution
+      - data.ingest.fps
+      - data.label.n_states
+    outs:
+      - breakdowns/diagnose.json:  # the whole document; metrics/diagnose.json holds its headline
+          cache: false
+      - ${evaluate.diagnose.out_dir}
+      - plots/diagnose_ladder.png
+    metrics:
+      - metrics/diagnose.json:
+          cache: false
+    plots:
+      - plots/diagnose_ladder.csv:
+          template: rate_by_case  # .dvc/plots/: a bar per rung and suite (seen, unseen, overall), 95 % intervals
+          x: rate
+          y: rung
+
+plots:
+  - ../plots/world_failure_modes.png
+  - ../plots/diagnose_ladder.png
