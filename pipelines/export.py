@@ -16,7 +16,7 @@ from ehil.deploy.export import write_bundle
 from ehil.deploy.pyfunc_model import log_pouring_model
 from ehil.evaluation.lambda_tuning import read_tuned_lambda
 from ehil.policy.constraints import limits_from_labels
-from ehil.policy.methods import configure, networks_of
+from ehil.policy.methods import configure, networks_of, read_demonstrators
 from ehil.tracking import data_hash, digest_files, git_commit, publish
 from ehil.vocabulary import model_path
 

@@ -28,7 +28,7 @@ def test_the_ablation_ships_every_registered_method_and_otherwise_the_default_bu
     default = OmegaConf.to_container(compose(config_dir=ROOT / "conf").deploy, resolve=True)
     ablation = OmegaConf.to_container(compose(["deploy=ablation"], config_dir=ROOT / "conf").deploy, resolve=True)
     # every registered variant beside the paper's EHIL (a new one is measured there, on the same trials) ...
-    assert ablation["methods"][:2] == ["ehil", "bc"] and sorted(ablation["methods"]) == known_methods(ROOT / "conf")
+    assert ablation["methods"][:2] == ["ehil", "bc"] and sorted(ablation["methods"]) == sorted(known_methods(ROOT / "conf"))
     assert set(default["methods"]) < set(ablation["methods"])  # ... the default's among them
     assert {**ablation, "methods": default["methods"]} == default  # and nothing else changed
 

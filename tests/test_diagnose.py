@@ -7,7 +7,7 @@ import pytest
 
 from ehil.data.label import phases_from_truth, states_from_phases
 from ehil.evaluation.diagnose import ORACLE_RUNGS, TruePerception, fill_reading_errors, next_true_phase, true_state
-from ehil.policy.methods import METHODS
+from ehil.policy.methods import known_methods
 from ehil.sim.record import plan_demonstrations, run_teleop
 from ehil.sim.world import PouringWorld
 
@@ -56,7 +56,7 @@ def test_true_perception_is_one_hot_truth_and_keeps_what_it_does_not_replace():
 
 
 def test_no_oracle_is_a_method_a_bundle_could_hold():
-    assert not set(ORACLE_RUNGS) & set(METHODS)
+    assert not set(ORACLE_RUNGS) & set(known_methods())
     from ehil.policy.methods import get_method
 
     for rung in ORACLE_RUNGS:

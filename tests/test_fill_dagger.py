@@ -19,7 +19,7 @@ from ehil.deploy.runtime import Runtime
 from ehil.evaluation.aggregate import ROUNDS, collect, kept_frames, plan_rollouts, summarise
 from ehil.evaluation.offline import distinct_predictions
 from ehil.evaluation.online import plan_trials
-from ehil.policy.methods import METHODS, get_method, networks_of
+from ehil.policy.methods import get_method, known_methods, networks_of
 from ehil.sim.world import PouringWorld
 from ehil.vocabulary import crop_view
 
@@ -188,7 +188,7 @@ def test_train_fill_dagger_starts_from_the_fill_network_and_keeps_its_stop(view_
     _, doc = io.load(path)
     _, fill_doc = io.load(fill_path)
     assert doc["kind"] == "fill" and doc["initialised_from"] == "fill" and doc["view"] == fill_doc["view"]
-    assert (doc["retreat_fill"], doc["overshoot"]) == (fill_doc["retreat_fill"], fill_doc["overshoot"])
+    assert "retreat_fill" not in doc  # a network's document describes the network (demonstrators.json the stop)
     assert doc["aggregated"] == {"rounds": 1, "rollouts": 2, "frames": 7, "frames_above_top": 7,
                                  "method": "ehil_fill_stop"}
     start = [k for k, v in net.state_dict().items() if v.dtype.is_floating_point]
@@ -218,7 +218,6 @@ def test_train_fill_dagger2_starts_from_round_1s_network_and_trains_on_both_roun
     _, doc = io.load(path)
     _, round1_doc = io.load(round1_path)
     assert doc["initialised_from"] == "fill_dagger" and doc["view"] == round1_doc["view"]
-    assert (doc["retreat_fill"], doc["overshoot"]) == (round1_doc["retreat_fill"], round1_doc["overshoot"])
     assert doc["aggregated"] == {"rounds": 2, "rollouts": 4, "frames": 12, "frames_above_top": 12,
                                  "method": "ehil_fill_reckon"}
     assert any(not torch.equal(net.state_dict()[k], before[k]) for k in before if before[k].dtype.is_floating_point)
@@ -269,9 +268,9 @@ def test_the_second_round_variant_is_ehil_fill_reckon_on_its_own_network(dagger_
     r2, reckon = get_method("ehil_fill_reckon_dagger2"), get_method("ehil_fill_reckon")
     assert r2.networks == (*reckon.networks[:-1], "fill_dagger2") and r2.views == {"fill_dagger2": "target"}
     assert r2.training_stages == (*reckon.training_stages, "aggregate_fill2", "train_fill_dagger2")
-    assert r2.controller_class is reckon.controller_class and r2.controller_settings == reckon.controller_settings
+    assert r2.rules == reckon.rules  # the same rules, another fill network
     params = r2.params()
-    assert params["method.class"] == "EhilFillReckonDagger2" and params["method.networks"].endswith("fill_dagger2")
+    assert params["method.class"] == "FillPacedEhil" and params["method.networks"].endswith("fill_dagger2")
     with pytest.raises(BundleError, match="fill_dagger2"):  # a bundle without its network is refused by name
         load_bundle(dagger_bundle / "bundle", methods=["ehil_fill_reckon_dagger2"])
 
@@ -281,7 +280,7 @@ def test_the_third_round_variant_is_ehil_fill_lead_on_its_own_network(dagger_bun
     later, before = get_method(name), get_method("ehil_fill_lead")
     assert later.networks == (*before.networks[:-1], network) and later.views == {network: "target"}
     assert later.training_stages == (*before.training_stages, "aggregate_fill3", "train_fill_dagger3")
-    assert later.controller_class is before.controller_class and later.controller_settings == before.controller_settings
+    assert later.rules == before.rules
     with pytest.raises(BundleError, match=network):  # a bundle without its network is refused by name
         load_bundle(dagger_bundle / "bundle", methods=[name])
 
@@ -290,19 +289,21 @@ def test_a_bundle_with_a_bad_fill_dagger_stop_is_refused_by_field(dagger_bundle,
     b = tmp_path / "b"
     shutil.copytree(dagger_bundle / "bundle", b)
     m = json.loads((b / "manifest.json").read_text())
-    m["models"]["fill_dagger"]["retreat_fill"] = 2.0
+    m["method_configs"]["ehil_fill_dagger"]["fill_network"] = "fill_dagger7"
     m["manifest_digest"] = manifest_digest(m)
     (b / "manifest.json").write_text(json.dumps(m))
-    with pytest.raises(BundleError, match=r"models\.fill_dagger\.retreat_fill' is 2\.0"):
+    with pytest.raises(BundleError, match=r"method_configs\.ehil_fill_dagger': method ehil_fill_dagger: fill_network "
+                                          r"'fill_dagger7'"):
         load_bundle(b, methods=["ehil_fill_dagger"])
-    load_bundle(b, methods=["ehil_fill_stop"])  # ehil_fill_stop's own network and fields are untouched
+    load_bundle(b, methods=["ehil_fill_stop"])  # ehil_fill_stop's own config is untouched
 
 
 def test_offline_evaluation_runs_each_network_once_however_many_variants_share_it():
-    kept = [m.name for m in distinct_predictions(list(METHODS))]
-    # The first method of each fill network, in the registry's order; its later variants predict the same column.
-    assert kept == ["ehil", "bc", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_reckon_dagger2",
-                    "ehil_fill_lead_dagger3"]
-    # Every network is still run: the kept methods' networks are all the registry's.
-    assert networks_of(kept) == networks_of(list(METHODS))
+    methods = known_methods()
+    kept = [m.name for m in distinct_predictions(methods)]
+    # The first method of each fill network, in known_methods' order; the other presets predict the same column.
+    assert kept == ["ehil", "bc", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_lead",
+                    "ehil_fill_ends_pour"]
+    # Every network is still run: the kept methods' networks are all the methods'.
+    assert networks_of(kept) == networks_of(methods)
     assert [m.name for m in distinct_predictions(["ehil_fill_stream_tilt", "ehil"])] == ["ehil_fill_stream_tilt", "ehil"]

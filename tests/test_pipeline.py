@@ -13,16 +13,17 @@ from omegaconf import OmegaConf
 
 from ehil.config import compose
 
-STAGES = ("episodes", "world_failure_modes", "ingest", "ingest_target_view", "label", "train_phase", "train_state",
+STAGES = ("episodes", "ingest", "ingest_target_view", "label", "train_phase", "train_state",
           "train_state_target", "train_fill", "train_action", "train_bc", "evaluate_offline", "tune_lambda", "aggregate_fill",
           "train_fill_dagger", "aggregate_fill2", "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3",
-          "evaluate_online", "export", "explain", "diagnose")
+          "evaluate_online", "export", "explain")
+RESEARCH = ("world_failure_modes", "diagnose")  # the laboratory's pipeline, research/dvc.yaml
 
 
 @pytest.fixture(scope="module")
 def repro(tmp_path_factory):
     proj = tmp_path_factory.mktemp("project")
-    for item in ("dvc.yaml", ".dvcignore", "pipelines", "conf", "src"):
+    for item in ("dvc.yaml", ".dvcignore", "pipelines", "conf", "src", "research"):
         src = ROOT / item
         (shutil.copytree if src.is_dir() else shutil.copy)(src, proj / item)
     cfg = OmegaConf.to_container(compose(["profile=smoke"], config_dir=ROOT / "conf"), resolve=True)
@@ -119,7 +120,12 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     # the bundle ships what its methods run: ehil_fill_ends_pour reads round 3's fill network on the target's view
     assert set(bundle.manifest["files"]) == {f"{n}.onnx" for n in ("phase", "state", "action", "bc", "fill_dagger3")}
     assert bundle.manifest["views"]["target"]["resize"] == [72, 50]
-    assert 0.8 < bundle.manifest["models"]["fill_dagger3"]["retreat_fill"] < 1.0
+    # where the demonstrators slowed down (the label stage's) and the shipped preset's rules, in the manifest
+    assert 0.8 < bundle.manifest["demonstrators"]["retreat_fill"] < 1.0
+    demonstrators = json.loads((proj / "data/labelled/demonstrators.json").read_text())
+    assert bundle.manifest["demonstrators"]["retreat_fill"] == demonstrators["retreat_fill"]
+    shipped_rules = bundle.manifest["method_configs"]["ehil_fill_ends_pour"]["rules"]
+    assert list(shipped_rules) == list(yaml.safe_load((ROOT / "conf/method/ehil_fill_ends_pour.yaml").read_text())["rules"])
     # Table III of every trained network in breakdowns/offline.json, of the bundle's own in its manifest
     offline = yaml.safe_load((proj / "breakdowns/offline.json").read_text())
     assert {"fill_mae", "hierarchy2_target_view_accuracy", "fill_dagger3_mae"} <= set(offline["table3"]["test"])
@@ -136,7 +142,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
 
     fill, dagger = io.load(proj / "models/fill/model.pt")[1], io.load(proj / "models/fill_dagger/model.pt")[1]
     assert dagger["initialised_from"] == "fill" and dagger["aggregated"]["rounds"] == 1
-    assert dagger["aggregated"]["frames"] == len(rollouts) and dagger["retreat_fill"] == fill["retreat_fill"]
+    assert dagger["aggregated"]["frames"] == len(rollouts) and "retreat_fill" not in dagger
     # the second round: ehil_fill_reckon's rollouts on round 1's network, and a network trained on both rounds
     round2 = pd.read_parquet(proj / "data/fill_rollouts2/index.parquet")
     assert set(round2.scene) == {18} and set(round2.trial_id.str.split("_").str[1]) == {"round2"}
@@ -157,10 +163,16 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert yaml.safe_load((proj / "metrics/export.json").read_text())["matches_evaluated_bundle"] is True
 
 
-def test_repro_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro):
+def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro):
     import pandas as pd
 
-    proj, _, _, _ = repro
+    proj, _, run, dvc = repro
+    assert not (proj / "breakdowns/diagnose.json").exists()  # not the product's: `dvc repro` does not run it
+    res = run(*dvc, "repro", "research/dvc.yaml")
+    assert res.returncode == 0, f"dvc repro research/dvc.yaml: {res.stdout[-3000:]}\n{res.stderr[-3000:]}"
+    assert "up to date" in run(*dvc, "status", "research/dvc.yaml").stdout
+    assert all(stage in res.stdout for stage in RESEARCH) and not any(f"'{s}'" in res.stdout for s in STAGES)
+    assert (proj / "plots/world_failure_modes.png").is_file()
     ladder = yaml.safe_load((proj / "breakdowns/diagnose.json").read_text())
     rungs = ladder["rungs"]
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
@@ -238,7 +250,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
     exp = client.get_experiment_by_name("ehil")
     all_runs = client.search_runs([exp.experiment_id])
-    runs = {r.data.tags["dvc.stage"]: r for r in all_runs if "dvc.stage" in r.data.tags}
+    runs = {r.data.tags["dvc.stage"]: r for r in all_runs if r.data.tags.get("dvc.stage") in STAGES}
     assert set(runs) == set(STAGES)
     # One `dvc repro`, one parent run holding every stage's run.
     parents = {r.data.tags.get("mlflow.parentRunId") for r in runs.values()}
@@ -250,7 +262,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     assert parent.info.start_time <= min(r.info.start_time for r in runs.values())
     assert parent.info.end_time >= max(r.info.end_time for r in runs.values())
     assert {"online.success.ehil.overall.rate", "offline.table3.test.hierarchy2_accuracy", "explain.prediction.methods.ehil.correct",
-            "train_state.val_acc", "diagnose.rungs.oracle_both.overall.rate"} <= set(parent.data.metrics)
+            "train_state.val_acc"} <= set(parent.data.metrics)
     assert not [k for k in parent.data.metrics if ".per_scene." in k]  # breakdowns stay on the stage's run
     # A stage's run lasts as long as its process: evaluate_online's closed loop is not 0.2 s.
     online_run = runs["evaluate_online"].info
@@ -507,9 +519,10 @@ def test_dvc_plots_show_draws_every_plot_offline(repro, render_page):
     assert res.returncode == 0, res.stderr
     dom = render_page(proj / "page/index.html", wait_ms=15000)
     drawn = dict(re.findall(r'data-([a-z-]+)="(\d+)"', dom[dom.index('id="ehil-plots-drawn"'):].split(">")[0]))
-    stages = yaml.safe_load((proj / "dvc.yaml").read_text())
-    data_plots = [p for st in stages["stages"].values() for p in st.get("plots", [])]
-    images = stages["plots"]
+    # DVC collects the plots of both pipelines, the product's and (run above) the laboratory's
+    pipelines = [yaml.safe_load((proj / f).read_text()) for f in ("dvc.yaml", "research/dvc.yaml")]
+    data_plots = [p for d in pipelines for st in d["stages"].values() for p in st.get("plots", [])]
+    images = [i for d in pipelines for i in d["plots"]]
     assert int(drawn["vega"]) == len(data_plots) and drawn["vega-drawn"] == drawn["vega"], dom[-3000:]
     assert int(drawn["images"]) == len(images) and drawn["images-loaded"] == drawn["images"], dom[-3000:]
     page = (proj / "page/index.html").read_text()

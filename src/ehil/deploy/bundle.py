@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 
-from ehil.policy.methods import METHODS, method_from_config, networks_of
+from ehil.policy.methods import get_method, method_from_config, networks_of
 
 SCHEMA_VERSION = 2  # 2: ONNX networks (1 held torch.export programs, which torch may unpickle)
 FORMAT = "ehil-deployment-bundle"
@@ -184,22 +184,21 @@ def check_views(manifest: dict, method, where: Path) -> None:
 
 
 def manifest_methods(manifest: dict, where, names=None) -> dict:
-    """Name -> Method of the methods a manifest holds (``names``: these of them): the paper's by
-    name, each preset of the fill-paced EHIL from its config in ``method_configs`` (its rules
-    checked as they are built)."""
+    """Name -> Method of the methods a manifest holds (``names``: these): each preset of the
+    fill-paced EHIL from its config in ``method_configs`` (its rules checked as they are built),
+    any other by its name (the paper's; a method the bundle does not list runs on its networks if
+    they are there)."""
     configs = manifest.get("method_configs") or {}
     if not isinstance(configs, dict):
         raise BundleError(f"{where}: field 'method_configs' is {configs!r}, expected name -> config")
     out = {}
     for name in (manifest.get("methods") or []) if names is None else names:
         cfg = configs.get(name)
-        if cfg is None and name not in METHODS:
-            raise BundleError(f"{where}: field 'methods' names {name!r}, which is neither one of {sorted(METHODS)} "
-                              f"nor described in 'method_configs'")
         try:
-            out[name] = METHODS[name] if cfg is None else method_from_config(cfg)
+            out[name] = get_method(name) if cfg is None else method_from_config(cfg)
         except (ValueError, TypeError, KeyError) as e:
-            raise BundleError(f"{where}: field 'method_configs.{name}': {e}") from None
+            field = "methods" if cfg is None else f"method_configs.{name}"
+            raise BundleError(f"{where}: field '{field}': {e}") from None
         if out[name].name != name:
             raise BundleError(f"{where}: field 'method_configs.{name}.name' is {out[name].name!r}, expected {name!r}")
     return out
@@ -231,17 +230,11 @@ def read_manifest(path, methods=None, robot: RobotLimits | None = None, key: byt
     held = manifest.get("methods") or []
     if not held or not isinstance(held, list) or not all(isinstance(m, str) for m in held):
         raise BundleError(f"{mf}: field 'methods' is {held!r}, expected a list of method names")
-    unheld = [m for m in (methods or ()) if m not in held]
-    if unheld:
-        raise BundleError(f"{path}: the bundle holds {held}, not {unheld}")
     # Only the methods asked for are built (a preset's rules checked): a bad one does not stop the others.
     wanted = list(manifest_methods(manifest, mf, held if methods is None else list(methods)).values())
     files = manifest.get("files")
     if not isinstance(files, dict):
         raise BundleError(f"{mf}: field 'files' is missing")
-    for name in map(model_file, networks_of(wanted)):
-        if name not in files:
-            raise BundleError(f"{mf}: field 'files' lists no checksum for {name}")
     present = {p.name for p in path.iterdir()} - {MANIFEST}
     unknown = sorted(present - set(files))
     if unknown:

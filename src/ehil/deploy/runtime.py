@@ -57,11 +57,9 @@ class Runtime:
     """A method of a bundle (``method``: its name in the registry) stepping on camera frames."""
 
     def __init__(self, bundle: Bundle, method: str = "ehil", lam: float | None = None, on_bad_frame: str = "raise"):
-        if method not in bundle.manifest["methods"]:
-            raise ValueError(f"method must be one of the bundle's {sorted(bundle.manifest['methods'])}, got {method!r}")
         if on_bad_frame not in ("raise", "hold"):
             raise ValueError(f"on_bad_frame must be 'raise' or 'hold', got {on_bad_frame!r}")
-        # Built from the manifest alone (a preset: its method_configs entry, the fill network and the rules).
+        # A method the bundle ships is built from the manifest alone (a preset: its method_configs entry).
         self.method = manifest_methods(bundle.manifest, bundle.path, [method])[method]
         missing = [k for k in self.method.networks if k not in bundle.models]
         if missing:  # a variant runs on its base method's networks

@@ -563,7 +563,12 @@ def get_method(name) -> Method:
 
 
 def known_methods(conf_dir=None) -> list[str]:
-    """The methods' names: the paper's and every preset in ``conf/method``."""
+    """The methods' names: the paper's (in their order) and every preset in ``conf/method``, by fill
+    network (train_fill's first, then the rounds') and then by name."""
     folder = preset_path("x", conf_dir).parent
-    presets = [p.stem for p in folder.glob("*.yaml")] if folder.is_dir() else []
-    return sorted({*METHODS, *_CONFIGURED, *presets})
+    names = {p.stem for p in folder.glob("*.yaml")} if folder.is_dir() else set()
+    configs = {}
+    for name in sorted((names | set(_CONFIGURED)) - set(METHODS)):
+        m = _CONFIGURED.get(name) or _load_preset(folder / f"{name}.yaml")
+        configs[name] = list(FILL_NETWORKS).index(m.fill_network)
+    return [*METHODS, *sorted(configs, key=lambda n: (configs[n], n))]
