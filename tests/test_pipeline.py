@@ -54,7 +54,7 @@ def test_repro_produces_the_labelled_dataset(repro):
     # Smoke pours take half the time: about half of the 12 seen-scene pours overflow (late stops) and
     # the label stage keeps them out; at least min_good_episodes (4) remain for training.
     assert metrics["episodes"] == 14 and metrics["episodes_by_split"]["train"] >= 4
-    status = run(*dvc, "status")
+    status = run(*dvc, "status", "dvc.yaml")  # the product's (the laboratory's, research/dvc.yaml, is run apart)
     assert "up to date" in status.stdout, status.stdout
     dag = run(*dvc, "dag").stdout
     assert all(stage in dag for stage in STAGES)

@@ -91,6 +91,13 @@ def _frames(rule: str, name: str, v, least: int = 1) -> int:
     return int(v)
 
 
+def _band(rule: str, band) -> tuple[float, float]:
+    lo, hi = (float(x) for x in band)
+    if not 0.0 <= lo < hi <= 1.0:
+        raise ValueError(f"rule {rule}: band = {list(band)} must be fractions 0 <= low < high <= 1")
+    return lo, hi
+
+
 class Rule:
     """A rule: typed settings (a dataclass's fields) and what it does to a step."""
 
@@ -118,10 +125,7 @@ class ReckonedStop(Rule):
 
     def __post_init__(self):
         object.__setattr__(self, "frames", _frames(self.name, "frames", self.frames, least=2))
-        lo, hi = (float(x) for x in self.band)
-        if not 0.0 <= lo < hi <= 1.0:
-            raise ValueError(f"rule {self.name}: band = {list(self.band)} must be fractions 0 <= low < high <= 1")
-        object.__setattr__(self, "band", (lo, hi))
+        object.__setattr__(self, "band", _band(self.name, self.band))
 
     def apply(self, step, pour):
         if not step.pouring_read:
@@ -265,10 +269,7 @@ class ThinStream(Rule):
         if not 0.0 < float(self.below) <= math.pi / 2:
             raise ValueError(f"rule {self.name}: below = {self.below} must be a tilt in (0, pi/2] rad")
         object.__setattr__(self, "below", float(self.below))
-        lo, hi = (float(x) for x in self.band)
-        if not 0.0 <= lo < hi <= 1.0:
-            raise ValueError(f"rule {self.name}: band = {list(self.band)} must be fractions 0 <= low < high <= 1")
-        object.__setattr__(self, "band", (lo, hi))
+        object.__setattr__(self, "band", _band(self.name, self.band))
 
     def apply(self, step, pour):
         if not step.pouring_read:
