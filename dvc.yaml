@@ -376,271 +376,116 @@ stages:
           x: lambda
           y: accuracy
 
-  aggregate_fill:  # a round of data aggregation for the fill network: ehil_fill_stop's own visits, labelled by the true fill
-    cmd: python pipelines/aggregate_fill.py
-    deps:
-      - pipelines/aggregate_fill.py
-      - src/ehil/__init__.py
-      - src/ehil/cpu_dispatch.py
-      - src/ehil/config.py
-      - src/ehil/tracking.py
-      - src/ehil/vocabulary
-      - src/ehil/plotting.py
-      - src/ehil/data/__init__.py
-      - src/ehil/data/ingest.py
-      - src/ehil/data/label.py
-      - src/ehil/models
-      - src/ehil/policy
-      - src/ehil/deploy/__init__.py
-      - src/ehil/deploy/bundle.py
-      - src/ehil/deploy/export.py
-      - src/ehil/deploy/runtime.py
-      - src/ehil/rollout
-      - src/ehil/sim/__init__.py
-      - src/ehil/sim/geometry.py
-      - src/ehil/sim/record.py
-      - src/ehil/sim/render.py
-      - src/ehil/sim/scenes.py
-      - src/ehil/sim/teleop.py
-      - src/ehil/sim/world.py
-      - src/ehil/evaluation/__init__.py
-      - src/ehil/evaluation/aggregate.py
-      - src/ehil/evaluation/online.py
-      - src/ehil/evaluation/lambda_tuning.py
-      - conf/method/ehil_fill_stop.yaml  # the preset this round rolls out (its rollouts.method)
-      - ${data.label.out_dir}
-      - ${train.out_dir}/phase
-      - ${train.out_dir}/state
-      - ${train.out_dir}/action
-      - ${train.out_dir}/fill
-      - ${train.out_dir}/lambda.json
-    params:
-      - seed
-      - world
-      - deploy.alpha_quantile
-      - evaluate.workers
-      - data.ingest.resolution
-      - data.ingest.fps
-      - train.fill.top_fill
-      - train.fill_dagger.rollouts
-    outs:
-      - ${train.fill_dagger.rollouts.out_dir}
-    metrics:
-      - metrics/aggregate_fill.json:
-          cache: false
 
-  train_fill_dagger:  # the fill network trained again on the demonstrations and the aggregated frames (ehil_fill_dagger)
-    cmd: python pipelines/train_fill_dagger.py
-    deps:
-      - pipelines/train_fill_dagger.py
-      - src/ehil/__init__.py
-      - src/ehil/cpu_dispatch.py
-      - src/ehil/config.py
-      - src/ehil/tracking.py
-      - src/ehil/vocabulary
-      - src/ehil/plotting.py
-      - src/ehil/data/__init__.py
-      - src/ehil/data/ingest.py
-      - src/ehil/data/label.py
-      - src/ehil/models
-      - src/ehil/training
-      - ${data.ingest.out_dir}/index.parquet  # the view's frames must be these, in this order
-      - ${data.target_view.out_dir}
-      - ${data.label.out_dir}
-      - ${train.out_dir}/fill
-      - ${train.fill_dagger.rollouts.out_dir}
-    params:
-      - seed
-      - model
-      - train
-      - trainer
-      - data.ingest.fps
-      - data.label.n_states
-      - data.target_view
-    outs:
-      - ${train.out_dir}/fill_dagger
-    metrics:
-      - metrics/train_fill_dagger.json:
-          cache: false
 
-  aggregate_fill2:  # a second round: ehil_fill_reckon's own visits on round 1's network, labelled by the true fill
-    cmd: python pipelines/aggregate_fill.py aggregate_fill2
-    deps:
-      - pipelines/aggregate_fill.py
-      - src/ehil/__init__.py
-      - src/ehil/cpu_dispatch.py
-      - src/ehil/config.py
-      - src/ehil/tracking.py
-      - src/ehil/vocabulary
-      - src/ehil/plotting.py
-      - src/ehil/data/__init__.py
-      - src/ehil/data/ingest.py
-      - src/ehil/data/label.py
-      - src/ehil/models
-      - src/ehil/policy
-      - src/ehil/deploy/__init__.py
-      - src/ehil/deploy/bundle.py
-      - src/ehil/deploy/export.py
-      - src/ehil/deploy/runtime.py
-      - src/ehil/rollout
-      - src/ehil/sim/__init__.py
-      - src/ehil/sim/geometry.py
-      - src/ehil/sim/record.py
-      - src/ehil/sim/render.py
-      - src/ehil/sim/scenes.py
-      - src/ehil/sim/teleop.py
-      - src/ehil/sim/world.py
-      - src/ehil/evaluation/__init__.py
-      - src/ehil/evaluation/aggregate.py
-      - src/ehil/evaluation/online.py
-      - src/ehil/evaluation/lambda_tuning.py
-      - conf/method/ehil_fill_reckon.yaml  # the preset this round rolls out (its rollouts.method)
-      - ${data.label.out_dir}
-      - ${train.out_dir}/phase
-      - ${train.out_dir}/state
-      - ${train.out_dir}/action
-      - ${train.out_dir}/fill_dagger
-      - ${train.out_dir}/lambda.json
-    params:
-      - seed
-      - world
-      - deploy.alpha_quantile
-      - evaluate.workers
-      - data.ingest.resolution
-      - data.ingest.fps
-      - train.fill.top_fill
-      - train.fill_dagger2.earlier_rollouts  # the round's number (its rollouts' names)
-      - train.fill_dagger2.rollouts
-    outs:
-      - ${train.fill_dagger2.rollouts.out_dir}
-    metrics:
-      - metrics/aggregate_fill2.json:
-          cache: false
 
-  train_fill_dagger2:  # round 1's fill network trained on the demonstrations and both rounds' frames
-    cmd: python pipelines/train_fill_dagger2.py
-    deps:
-      - pipelines/train_fill_dagger2.py
-      - src/ehil/__init__.py
-      - src/ehil/cpu_dispatch.py
-      - src/ehil/config.py
-      - src/ehil/tracking.py
-      - src/ehil/vocabulary
-      - src/ehil/plotting.py
-      - src/ehil/data/__init__.py
-      - src/ehil/data/ingest.py
-      - src/ehil/data/label.py
-      - src/ehil/models
-      - src/ehil/training
-      - ${data.ingest.out_dir}/index.parquet  # the view's frames must be these, in this order
-      - ${data.target_view.out_dir}
-      - ${data.label.out_dir}
-      - ${train.out_dir}/fill_dagger
-      - ${train.fill_dagger.rollouts.out_dir}
-      - ${train.fill_dagger2.rollouts.out_dir}
-    params:
-      - seed
-      - model
-      - train
-      - trainer
-      - data.ingest.fps
-      - data.label.n_states
-      - data.target_view
-    outs:
-      - ${train.out_dir}/fill_dagger2
-    metrics:
-      - metrics/train_fill_dagger2.json:
-          cache: false
 
-  aggregate_fill3:  # a third round: ehil_fill_lead's visits on round 2's network, in Table IV's situations too
-    cmd: python pipelines/aggregate_fill.py aggregate_fill3
-    deps:
-      - pipelines/aggregate_fill.py
-      - src/ehil/__init__.py
-      - src/ehil/cpu_dispatch.py
-      - src/ehil/config.py
-      - src/ehil/tracking.py
-      - src/ehil/vocabulary
-      - src/ehil/plotting.py
-      - src/ehil/data/__init__.py
-      - src/ehil/data/ingest.py
-      - src/ehil/data/label.py
-      - src/ehil/models
-      - src/ehil/policy
-      - src/ehil/deploy/__init__.py
-      - src/ehil/deploy/bundle.py
-      - src/ehil/deploy/export.py
-      - src/ehil/deploy/runtime.py
-      - src/ehil/rollout
-      - src/ehil/sim/__init__.py
-      - src/ehil/sim/geometry.py
-      - src/ehil/sim/record.py
-      - src/ehil/sim/render.py
-      - src/ehil/sim/scenes.py
-      - src/ehil/sim/teleop.py
-      - src/ehil/sim/world.py
-      - src/ehil/evaluation/__init__.py
-      - src/ehil/evaluation/aggregate.py
-      - src/ehil/evaluation/online.py
-      - src/ehil/evaluation/lambda_tuning.py
-      - conf/method/ehil_fill_lead.yaml  # the preset this round rolls out (its rollouts.method)
-      - ${data.label.out_dir}
-      - ${train.out_dir}/phase
-      - ${train.out_dir}/state
-      - ${train.out_dir}/action
-      - ${train.out_dir}/fill_dagger2
-      - ${train.out_dir}/lambda.json
-    params:
-      - seed
-      - world
-      - deploy.alpha_quantile
-      - evaluate.workers
-      - data.ingest.resolution
-      - data.ingest.fps
-      - train.fill.top_fill
-      - train.fill_dagger3.earlier_rollouts  # the round's number (its rollouts' names)
-      - train.fill_dagger3.rollouts
-    outs:
-      - ${train.fill_dagger3.rollouts.out_dir}
-    metrics:
-      - metrics/aggregate_fill3.json:
-          cache: false
 
-  train_fill_dagger3:  # round 2's fill network trained on the demonstrations and all three rounds' frames
-    cmd: python pipelines/train_fill_dagger3.py
-    deps:
-      - pipelines/train_fill_dagger3.py
-      - src/ehil/__init__.py
-      - src/ehil/cpu_dispatch.py
-      - src/ehil/config.py
-      - src/ehil/tracking.py
-      - src/ehil/vocabulary
-      - src/ehil/plotting.py
-      - src/ehil/data/__init__.py
-      - src/ehil/data/ingest.py
-      - src/ehil/data/label.py
-      - src/ehil/models
-      - src/ehil/training
-      - ${data.ingest.out_dir}/index.parquet  # the view's frames must be these, in this order
-      - ${data.target_view.out_dir}
-      - ${data.label.out_dir}
-      - ${train.out_dir}/fill_dagger2
-      - ${train.fill_dagger.rollouts.out_dir}
-      - ${train.fill_dagger2.rollouts.out_dir}
-      - ${train.fill_dagger3.rollouts.out_dir}
-    params:
-      - seed
-      - model
-      - train
-      - trainer
-      - data.ingest.fps
-      - data.label.n_states
-      - data.target_view
-    outs:
-      - ${train.out_dir}/fill_dagger3
-    metrics:
-      - metrics/train_fill_dagger3.json:
-          cache: false
+
+  # The rounds of data aggregation (DAgger) for the fill network, written once. A round rolls out its
+  # preset (train.<network>.rollouts.method) on the network before it, keeps the target's view of every
+  # state it visits labelled by the true fill, and trains that network on every round's frames and the
+  # demonstrations. An item names what the config cannot be interpolated into here: the network the
+  # round trains, the one it pours on, its preset and its rollouts' folder (tests/test_config.py checks
+  # them against train.<network>). A round's training reads every earlier round's rollouts too; they
+  # reach it through the network before it, which was trained on them.
+  aggregate_fill:
+    foreach:
+      '1': {stage: aggregate_fill, network: fill_dagger, init: fill, preset: ehil_fill_stop, rollouts: data/fill_rollouts}
+      '2': {stage: aggregate_fill2, network: fill_dagger2, init: fill_dagger, preset: ehil_fill_reckon, rollouts: data/fill_rollouts2}
+      '3': {stage: aggregate_fill3, network: fill_dagger3, init: fill_dagger2, preset: ehil_fill_lead, rollouts: data/fill_rollouts3}
+    do:
+      cmd: python pipelines/aggregate_fill.py ${item.stage}
+      deps:
+        - pipelines/aggregate_fill.py
+        - src/ehil/__init__.py
+        - src/ehil/cpu_dispatch.py
+        - src/ehil/config.py
+        - src/ehil/tracking.py
+        - src/ehil/vocabulary
+        - src/ehil/plotting.py
+        - src/ehil/data/__init__.py
+        - src/ehil/data/ingest.py
+        - src/ehil/data/label.py
+        - src/ehil/models
+        - src/ehil/policy
+        - src/ehil/deploy/__init__.py
+        - src/ehil/deploy/bundle.py
+        - src/ehil/deploy/export.py
+        - src/ehil/deploy/runtime.py
+        - src/ehil/rollout
+        - src/ehil/sim/__init__.py
+        - src/ehil/sim/geometry.py
+        - src/ehil/sim/record.py
+        - src/ehil/sim/render.py
+        - src/ehil/sim/scenes.py
+        - src/ehil/sim/teleop.py
+        - src/ehil/sim/world.py
+        - src/ehil/evaluation/__init__.py
+        - src/ehil/evaluation/aggregate.py
+        - src/ehil/evaluation/online.py
+        - src/ehil/evaluation/lambda_tuning.py
+        - conf/method/${item.preset}.yaml  # the preset this round rolls out (train.<network>.rollouts.method)
+        - ${data.label.out_dir}
+        - ${train.out_dir}/phase
+        - ${train.out_dir}/state
+        - ${train.out_dir}/action
+        - ${train.out_dir}/${item.init}
+        - ${train.out_dir}/lambda.json
+      params:
+        - seed
+        - world
+        - deploy.alpha_quantile
+        - evaluate.workers
+        - data.ingest.resolution
+        - data.ingest.fps
+        - train.fill.top_fill
+        - train.${item.network}.earlier_rollouts  # the round's number (its rollouts' names)
+        - train.${item.network}.rollouts
+      outs:
+        - ${item.rollouts}
+      metrics:
+        - metrics/${item.stage}.json:
+            cache: false
+
+  train_fill_dagger:
+    foreach:
+      '1': {network: fill_dagger, init: fill, rollouts: data/fill_rollouts}
+      '2': {network: fill_dagger2, init: fill_dagger, rollouts: data/fill_rollouts2}
+      '3': {network: fill_dagger3, init: fill_dagger2, rollouts: data/fill_rollouts3}
+    do:
+      cmd: python pipelines/train_fill_dagger.py ${item.network}
+      deps:
+        - pipelines/train_fill_dagger.py
+        - src/ehil/__init__.py
+        - src/ehil/cpu_dispatch.py
+        - src/ehil/config.py
+        - src/ehil/tracking.py
+        - src/ehil/vocabulary
+        - src/ehil/plotting.py
+        - src/ehil/data/__init__.py
+        - src/ehil/data/ingest.py
+        - src/ehil/data/label.py
+        - src/ehil/models
+        - src/ehil/training
+        - ${data.ingest.out_dir}/index.parquet  # the view's frames must be these, in this order
+        - ${data.target_view.out_dir}
+        - ${data.label.out_dir}
+        - ${train.out_dir}/${item.init}
+        - ${item.rollouts}
+      params:
+        - seed
+        - model
+        - train
+        - trainer
+        - data.ingest.fps
+        - data.label.n_states
+        - data.target_view
+      outs:
+        - ${train.out_dir}/${item.network}
+      metrics:
+        - metrics/train_${item.network}.json:
+            cache: false
 
   evaluate_online:
     cmd: python pipelines/evaluate_online.py

@@ -179,6 +179,7 @@ train:
   fill_dagger:
     init_from: fill
     lr: 0.0001
+    earlier_rollouts: []
     rollouts:
       out_dir: data/fill_rollouts
       method: ehil_fill_stop
@@ -360,6 +361,11 @@ evaluate:
   workers: 2
   seed: 50000
   videos_per_suite: 1
+  suites:
+  - success
+  - adaptability
+  - manipulability
+  - robustness
   success:
     seen_scenes:
     - 17
@@ -420,6 +426,13 @@ evaluate:
       goal_ml: 90
     - scene: 34
       goal_ml: 130
+  ablation:
+    out_dir: data/ablation
+    suites:
+    - success
+    - adaptability
+    - lambda
+    methods: null
   lambda_ablation:
     lambdas:
     - 0.0

@@ -1,9 +1,9 @@
-"""DVC stages `aggregate_fill` to `aggregate_fill3`: a round of data aggregation (DAgger) for the
+"""DVC stages `aggregate_fill@1` to `@3`: a round of data aggregation (DAgger) for the
 fill network. The round's method pours on the training scenes in the world (round 1: ehil_fill_stop;
 round 2: ehil_fill_reckon on round 1's network; round 3: ehil_fill_lead on round 2's, in Table IV's
 situations too); the target's view of every state it visits (every 4th step, and every step at
 least 80 % full) is kept with the target's true fill, which a scale reads on a rig
-(train.<network>.rollouts). Stages train_fill_dagger to train_fill_dagger3 train on them.
+(train.<network>.rollouts). Stages train_fill_dagger@1 to @3 train on them.
 ``python pipelines/aggregate_fill.py [aggregate_fill2|aggregate_fill3] [overrides...]``."""
 
 import sys

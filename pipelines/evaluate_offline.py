@@ -1,7 +1,7 @@
 """DVC stage `evaluate_offline`: the paper's Table III (F1/F2 accuracy, F3/BC MSE) on the
 episode-held-out test split, per-scene breakdown and confusion matrices, for every network the
 pipeline trains (every registered method's), whichever of them the bundle ships: its outputs do
-not change with deploy.methods, and `dvc exp run -S deploy=ablation` does not rerun it."""
+not change with deploy.methods."""
 
 import json
 from pathlib import Path

@@ -89,7 +89,7 @@ def main() -> None:
     out = Path(dep.bundle_dir)
     if out.exists():
         shutil.rmtree(out)
-    online_summary = {k: online[k] for k in ("success", "adaptability", "manipulability", "lambda_ablation",
+    online_summary = {k: online[k] for k in ("success", "adaptability", "manipulability",
                                              "robustness", "trials") if k in online}
     methods = list(dep.methods)
     extra = {"git_commit": git_commit(), "data_hash": data_hash(cfg), "profile": str(cfg.profile),

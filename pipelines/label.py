@@ -43,7 +43,8 @@ def main() -> None:
     publish("label", cfg, metrics, headline=HEADLINE, scalars=flat,
             data_hash=digest_files([dataset / "index.parquet", dataset / "episodes.json", dataset / "frames.npy"]),
             artifacts=[out / "episodes.csv", out / "deploy_stats.json", plots / "label_timelines.png",
-                       dataset / "report.md", dataset / "quarantine.json"])
+                       dataset / "report.md", dataset / "quarantine.json",
+                       *([out / "demonstrators.json"] if (out / "demonstrators.json").is_file() else [])])
     print(json.dumps(result.metrics, indent=2))
 
 

@@ -96,6 +96,72 @@ stages:
           x: rate
           y: rung
 
+  ablation:  # every preset and the paper's methods on the product's trials, and EHIL against lambda
+    wdir: ..
+    cmd: python pipelines/evaluate_online.py ablation
+    deps:
+      - pipelines/evaluate_online.py
+      - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/policy
+      - src/ehil/deploy/__init__.py
+      - src/ehil/deploy/bundle.py
+      - src/ehil/deploy/export.py
+      - src/ehil/deploy/runtime.py
+      - src/ehil/rollout
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/online.py
+      - src/ehil/evaluation/lambda_tuning.py
+      - conf/method  # every preset (evaluate.ablation.methods: null)
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+      - ${train.out_dir}/action
+      - ${train.out_dir}/bc
+      - ${train.out_dir}/state_target
+      - ${train.out_dir}/fill
+      - ${train.out_dir}/fill_dagger
+      - ${train.out_dir}/fill_dagger2
+      - ${train.out_dir}/fill_dagger3
+      - ${train.out_dir}/lambda.json
+    params:
+      - method  # the shipped method's rules (conf/method/ehil_fill_ends_pour.yaml, as composed)
+      - world
+      - deploy.alpha_quantile
+      - evaluate
+      - data.ingest.resolution
+      - data.ingest.fps
+      - data.label.n_states
+    outs:
+      - breakdowns/ablation.json:  # the whole document; metrics/ablation.json holds its headline
+          cache: false
+      - ${evaluate.ablation.out_dir}
+      - plots/ablation_success.png
+    metrics:
+      - metrics/ablation.json:
+          cache: false
+    plots:
+      - plots/ablation_success.csv:
+          template: success_by_method  # .dvc/plots/: a bar per method and case, a row per suite, 95 % intervals
+          x: rate
+          y: case
+
 plots:
   - ../plots/world_failure_modes.png
   - ../plots/diagnose_ladder.png
+  - ../plots/ablation_success.png

@@ -83,7 +83,12 @@ def test_the_data_layer_and_the_runtime_do_not_need_the_simulator_or_training():
 
 
 def _stages():
-    return yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+    """Every stage of both pipelines, the product's and the laboratory's (a foreach group's ``do``)."""
+    out = {}
+    for path in ("dvc.yaml", "research/dvc.yaml"):
+        for name, stage in yaml.safe_load((ROOT / path).read_text())["stages"].items():
+            out[f"{path}:{name}"] = stage.get("do", stage)
+    return out
 
 
 @pytest.mark.parametrize("name", sorted(_stages()))

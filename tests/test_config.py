@@ -22,15 +22,16 @@ def test_profiles_change_what_they_should():
     assert len(smoke.data.episodes.seen_scenes) < 20
 
 
-def test_the_ablation_ships_every_registered_method_and_otherwise_the_default_bundle():
+def test_the_product_ships_three_methods_and_the_laboratory_ablates_every_one():
     from ehil.policy.methods import known_methods
 
-    default = OmegaConf.to_container(compose(config_dir=ROOT / "conf").deploy, resolve=True)
-    ablation = OmegaConf.to_container(compose(["deploy=ablation"], config_dir=ROOT / "conf").deploy, resolve=True)
-    # every registered variant beside the paper's EHIL (a new one is measured there, on the same trials) ...
-    assert ablation["methods"][:2] == ["ehil", "bc"] and sorted(ablation["methods"]) == sorted(known_methods(ROOT / "conf"))
-    assert set(default["methods"]) < set(ablation["methods"])  # ... the default's among them
-    assert {**ablation, "methods": default["methods"]} == default  # and nothing else changed
+    cfg = OmegaConf.to_container(compose(config_dir=ROOT / "conf"), resolve=True)
+    assert cfg["deploy"]["methods"] == ["ehil", "bc", "ehil_fill_ends_pour"] == ["ehil", "bc", cfg["method"]["name"]]
+    assert "lambda" not in cfg["evaluate"]["suites"]  # the lambda ablation is the laboratory's
+    ablation = cfg["evaluate"]["ablation"]
+    assert ablation["methods"] is None and "lambda" in ablation["suites"]  # null: every method known
+    methods = known_methods(ROOT / "conf")
+    assert methods[:2] == ["ehil", "bc"] and set(cfg["deploy"]["methods"]) < set(methods) and len(methods) == 14
 
 
 def test_load_params_applies_dotted_overrides(tmp_path):
@@ -80,3 +81,20 @@ def test_profile_as_an_override_is_refused_with_the_way_to_choose_one(capsys):
 
     assert main(["profile=smoke"]) == 2
     assert "--profile" in capsys.readouterr().err
+
+
+def test_the_rounds_of_aggregation_are_written_once_and_agree_with_the_config():
+    """dvc.yaml's foreach items name what DVC cannot look up from the config itself (nested
+    interpolation): each must be what train.<network> says."""
+    import yaml
+
+    stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+    cfg = OmegaConf.to_container(compose(config_dir=ROOT / "conf").train, resolve=True)
+    rounds, trainings = stages["aggregate_fill"]["foreach"], stages["train_fill_dagger"]["foreach"]
+    assert list(rounds) == list(trainings) == ["1", "2", "3"]
+    for k, r in rounds.items():
+        node = cfg[r["network"]]
+        assert r["stage"] == "aggregate_fill" + ("" if k == "1" else k)
+        assert r["rollouts"] == node["rollouts"]["out_dir"] and r["preset"] == node["rollouts"]["method"]
+        assert r["init"] == node["init_from"] and len(node["earlier_rollouts"]) == int(k) - 1
+        assert trainings[k] == {"network": r["network"], "init": r["init"], "rollouts": r["rollouts"]}

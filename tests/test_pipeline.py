@@ -13,11 +13,20 @@ from omegaconf import OmegaConf
 
 from ehil.config import compose
 
+# The product's stages as MLflow names them (DVC names a round aggregate_fill@2, train_fill_dagger@2).
 STAGES = ("episodes", "ingest", "ingest_target_view", "label", "train_phase", "train_state",
           "train_state_target", "train_fill", "train_action", "train_bc", "evaluate_offline", "tune_lambda", "aggregate_fill",
           "train_fill_dagger", "aggregate_fill2", "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3",
           "evaluate_online", "export", "explain")
-RESEARCH = ("world_failure_modes", "diagnose")  # the laboratory's pipeline, research/dvc.yaml
+RESEARCH = ("world_failure_modes", "ablation", "diagnose")  # the laboratory's pipeline, research/dvc.yaml
+
+
+def dvc_name(stage: str) -> str:
+    """A stage's name in DVC: the rounds of aggregation are foreach groups (aggregate_fill@2)."""
+    import re
+
+    m = re.fullmatch(r"(aggregate_fill|train_fill_dagger)(\d?)", stage)
+    return f"{m.group(1)}@{m.group(2) or 1}" if m else stage
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +66,7 @@ def test_repro_produces_the_labelled_dataset(repro):
     status = run(*dvc, "status", "dvc.yaml")  # the product's (the laboratory's, research/dvc.yaml, is run apart)
     assert "up to date" in status.stdout, status.stdout
     dag = run(*dvc, "dag").stdout
-    assert all(stage in dag for stage in STAGES)
+    assert all(dvc_name(stage) in dag for stage in STAGES)
     offline = yaml.safe_load((proj / "metrics/offline.json").read_text())
     assert {"hierarchy1_accuracy", "hierarchy2_accuracy", "hierarchy3_mse", "bc_mse",
             "hierarchy2_target_view_accuracy"} <= set(offline["table3"]["test"])
@@ -102,7 +111,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
         assert r["trials"] == 2 and 0.0 <= r["ci95"][0] <= r["rate"] <= r["ci95"][1] <= 1.0
         assert set(online["success"][method]["failures"]) == {"miss", "overflow", "dribble", "surge", "underfill"}
     assert set(online["adaptability"]) == set(methods) - {"bc"}  # with a graph
-    assert set(online["adaptability"]["ehil"]) == {"C2", "C5"} and online["lambda_ablation"]["0.3"]["trials"] == 1
+    assert set(online["adaptability"]["ehil"]) == {"C2", "C5"} and "lambda_ablation" not in online  # the laboratory's
     assert online["manipulability"]["ehil"]["28@90ml"]["goal_ml"] == 90
     # robustness: the smoke profile's scene 21 with the camera moved, every method on the same world seed
     robust = trials[trials.suite == "robustness"]
@@ -164,6 +173,8 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
 
 
 def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro):
+    import re
+
     import pandas as pd
 
     proj, _, run, dvc = repro
@@ -171,8 +182,15 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     res = run(*dvc, "repro", "research/dvc.yaml")
     assert res.returncode == 0, f"dvc repro research/dvc.yaml: {res.stdout[-3000:]}\n{res.stderr[-3000:]}"
     assert "up to date" in run(*dvc, "status", "research/dvc.yaml").stdout
-    assert all(stage in res.stdout for stage in RESEARCH) and not any(f"'{s}'" in res.stdout for s in STAGES)
+    ran = set(re.findall(r"Running stage '([^']+)'", res.stdout))
+    assert ran == {f"research/dvc.yaml:{s}" for s in RESEARCH}, ran  # the product's stages were up to date
     assert (proj / "plots/world_failure_modes.png").is_file()
+    # the ablation: every method on the product's success trials, and the paper's EHIL against lambda
+    ablation = json.loads((proj / "breakdowns/ablation.json").read_text())
+    online_doc = json.loads((proj / "breakdowns/online.json").read_text())
+    assert len(ablation["success"]) == 14 and ablation["lambda_ablation"]["0.3"]["trials"] == 1
+    for m in online_doc["success"]:  # the product's methods: the same trials, the same outcomes
+        assert ablation["success"][m]["overall"] == online_doc["success"][m]["overall"], m
     ladder = yaml.safe_load((proj / "breakdowns/diagnose.json").read_text())
     rungs = ladder["rungs"]
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
@@ -278,7 +296,8 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     assert label.data.metrics["episodes"] == 14 and "phase_2_frames" in label.data.metrics
     assert len(label.data.tags["data.hash"]) == 32 and "git.commit" in label.data.tags
     artifacts = {a.path for a in client.list_artifacts(label.info.run_id)}
-    assert {"config.yaml", "episodes.csv", "deploy_stats.json", "label_timelines.png", "report.md"} <= artifacts
+    assert {"config.yaml", "episodes.csv", "deploy_stats.json", "demonstrators.json", "label_timelines.png",
+            "report.md"} <= artifacts
     online = runs["evaluate_online"]
     assert "success.ehil.overall.rate" in online.data.metrics and "success.bc.unseen.trials" in online.data.metrics
     # one child run per method, its figures named as a sweep job's: they chart side by side
@@ -289,9 +308,9 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
         m = r.data.tags["method"]
         assert r.data.metrics["success.overall.rate"] == online.data.metrics[f"success.{m}.overall.rate"]
     variant = next(r for r in per_method if r.data.tags["method"] == "ehil_fill_ends_pour")
-    assert variant.data.params["method.controller.reckon_frames"] == "25"  # how the variant differs, in the compare view
-    assert variant.data.params["method.controller.onset_omega"] == "-0.0515"
-    assert variant.data.params["method.controller.margin"] == "0.0"  # what it changes of ehil_fill_stream_tilt
+    assert variant.data.params["method.rules.reckoned_stop.frames"] == "25"  # how the variant differs, in the compare view
+    assert variant.data.params["method.rules.slowing_onset.omega"] == "-0.0515"
+    assert variant.data.params["method.rules.hold_back_f1.margin"] == "0.0"  # what it changes of ehil_fill_stream_tilt
     assert {"trials.csv", "online_success.png", "videos"} <= {a.path for a in client.list_artifacts(online.info.run_id)}
     export = runs["export"]
     assert "manifest.json" in {a.path for a in client.list_artifacts(export.info.run_id, "bundle")} | {

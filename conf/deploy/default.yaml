@@ -9,7 +9,6 @@ bundle_dir: bundle
 # what is shipped): the paper's EHIL and BC, and ehil_fill_ends_pour, the variant that pours best in the world
 # (issue 12: EHIL with a stop and a pace read from the target's fill, after three rounds of data aggregation; its
 # pouring ends by the fill alone, not by F1).
-# The ablation of every registered variant is deploy=ablation (conf/deploy/ablation.yaml):
-# `dvc exp run -S deploy=ablation`.
+# The ablation of every preset is the laboratory's stage ablation (research/dvc.yaml, evaluate.ablation).
 methods: [ehil, bc, ehil_fill_ends_pour]
 registered_model: ehil-pouring  # MLflow model registry name

@@ -4,6 +4,7 @@ out_dir: data/online
 workers: 2
 seed: 50000  # trial t of scene s uses world seed seed + 100 s + t; EHIL and BC get the same trials
 videos_per_suite: 1  # annotated videos of the first trials of each suite and method
+suites: [success, adaptability, manipulability, robustness]  # the product's; the lambda suite is the laboratory's
 success:  # the paper's Table II: seen scenes 17-20, unseen 21-24
   seen_scenes: [17, 18, 19, 20]
   unseen_scenes: [21, 22, 23, 24]
@@ -27,7 +28,11 @@ manipulability:  # Table V: a goal volume below capacity, by s_goal, no retraini
     - {scene: 32, goal_ml: 110}
     - {scene: 34, goal_ml: 90}
     - {scene: 34, goal_ml: 130}
-lambda_ablation:  # closed-loop success against lambda (EHIL)
+ablation:  # the laboratory's stage `ablation` (research/dvc.yaml): every method on the product's trials
+  out_dir: data/ablation
+  suites: [success, adaptability, lambda]
+  methods: null  # null: the paper's and every preset of conf/method (ehil.policy.methods.known_methods)
+lambda_ablation:  # closed-loop success against lambda (EHIL), in the laboratory's stage ablation
   lambdas: [0.0, 0.1, 0.2, 0.3, 0.4]
   scenes: [21, 22, 23, 24]
   trials_per_scene: 2

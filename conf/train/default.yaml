@@ -45,6 +45,7 @@ fill:  # stage train_fill: the fill network of method ehil_fill_stop (V / V_all 
 fill_dagger:  # stages aggregate_fill and train_fill_dagger: a round of data aggregation (DAgger) for the fill network
   init_from: fill  # it starts as train_fill's network ...
   lr: 1.0e-4  # ... so a third of train_fill's rate: it adapts a trained network, on the same demonstrations
+  earlier_rollouts: []  # the first round: no earlier rounds' frames
   rollouts:  # stage aggregate_fill: the learner's own pours in the world, each frame labelled by the target's true fill
     out_dir: data/fill_rollouts
     method: ehil_fill_stop  # the controller whose visits are kept (DAgger runs the learner's policy)

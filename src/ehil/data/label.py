@@ -283,13 +283,15 @@ def label_dataset(dataset_dir, out_dir, n_states: int = 8, train_scenes=range(1,
     episodes.drop(columns=["eligible"]).to_csv(out_dir / "episodes.csv", index=False)
     (out_dir / "deploy_stats.json").write_text(json.dumps(stats, indent=2) + "\n")
     demonstrators = out_dir / "demonstrators.json"
-    if GT_PREFIX + "target_ml" in index:  # the target's volume (a scale under it): where the operators slowed down
-        doc = {**retreat_fill(train, fill_fractions(dataset_dir)), "split": "train",
-               "what": "the target's fill V / V_all at each training demonstration's first frame of slowing down "
-                       "(median), and what arrived after it (median): the fill-paced presets' stop"}
-        demonstrators.write_text(json.dumps(doc, indent=2) + "\n")
+    demonstrators.unlink(missing_ok=True)
+    try:  # the target's volume (a scale under it): where the operators slowed down, the fill-paced presets' stop
+        found = retreat_fill(train, fill_fractions(dataset_dir))
+    except LabelError as e:  # recordings without a scale: no fill-paced method can be shipped from them
+        print(f"no {demonstrators.name}: {e}")
     else:
-        demonstrators.unlink(missing_ok=True)
+        doc = {**found, "split": "train", "what": "the target's fill V / V_all at each training demonstration's "
+               "first frame of slowing down (median), and what arrived after it (median)"}
+        demonstrators.write_text(json.dumps(doc, indent=2) + "\n")
     return LabelResult(labels, episodes, stats, metrics)
 
 

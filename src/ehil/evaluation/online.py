@@ -310,7 +310,7 @@ METHOD_COLORS = {"ehil": "#1f77b4", "bc": "#d62728", "ehil_target_view": "#2ca02
 
 def plot_success(records: pd.DataFrame, out: Path) -> Path:
     """Success rates with 95 % intervals, one bar per method: the success suite per scene group
-    and EHIL against lambda on the top row, adaptability (Table IV's cases) and manipulability
+    (and EHIL against lambda, where that suite ran) on the top row, adaptability (Table IV's cases) and manipulability
     (Table V's goals) across the bottom one, and one legend for all of them under it."""
     plt = pyplot()
 
@@ -318,8 +318,9 @@ def plot_success(records: pd.DataFrame, out: Path) -> Path:
     order = [m for m in ("ehil", "bc") if m in set(table.method)] + sorted(set(table.method) - {"ehil", "bc"})
     fig = plt.figure(figsize=(14, 7.2))
     grid = fig.add_gridspec(2, 2, width_ratios=[1.6, 1], height_ratios=[1, 1])
-    panels = ((fig.add_subplot(grid[0, 0]), ["success"], "success (Table II)"),
-              (fig.add_subplot(grid[0, 1]), ["lambda"], "EHIL success vs lambda"),
+    lam = "lambda" in set(table.suite)  # the laboratory's suite: beside the success suite where it ran
+    panels = ((fig.add_subplot(grid[0, 0] if lam else grid[0, :]), ["success"], "success (Table II)"),
+              *(((fig.add_subplot(grid[0, 1]), ["lambda"], "EHIL success vs lambda"),) if lam else ()),
               (fig.add_subplot(grid[1, :]), ["adaptability", "manipulability", "robustness"],
                "adaptability (Table IV) + manipulability (Table V) + robustness (lighting, camera pose)"))
     for ax, suites, title in panels:
