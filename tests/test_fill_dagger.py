@@ -47,7 +47,7 @@ def test_the_config_names_each_round_after_the_one_before(smoke_cfg):
     for cfg in (smoke_cfg, load_params()):  # the smoke profile and the default params.yaml
         r1, r2, r3 = cfg.train.fill_dagger, cfg.train.fill_dagger2, cfg.train.fill_dagger3
         assert list(ROUNDS.values()) == ["fill_dagger", "fill_dagger2", "fill_dagger3"]
-        assert "earlier_rollouts" not in r1
+        assert list(r1.earlier_rollouts) == []  # the first round: none before it
         assert list(r2.earlier_rollouts) == [r1.rollouts.out_dir] and r2.rollouts.out_dir != r1.rollouts.out_dir
         assert list(r3.earlier_rollouts) == [r1.rollouts.out_dir, r2.rollouts.out_dir]
         assert r2.init_from == "fill_dagger" and r2.rollouts.method == "ehil_fill_reckon"

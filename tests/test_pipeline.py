@@ -444,11 +444,15 @@ def test_metrics_hold_the_headline_and_breakdowns_the_rest(repro):
     proj, env, run, dvc = repro
     shown = run(*dvc, "metrics", "show", "--json")
     assert shown.returncode == 0, shown.stderr
-    flat = {f"{f}:{k}": v for f, d in json.loads(shown.stdout)[""]["data"].items() for k, v in _leaves(d["data"])}
+    every = {f"{f}:{k}": v for f, d in json.loads(shown.stdout)[""]["data"].items() for k, v in _leaves(d["data"])}
+    lab = {"metrics/ablation.json", "metrics/diagnose.json", "metrics/world_failure_modes.json"}  # research/dvc.yaml's
+    flat = {k: v for k, v in every.items() if k.split(":")[0] not in lab}
     methods = len(json.loads((proj / "metrics/online.json").read_text())["success"])
-    # The headline is about 146 columns whatever the bundle (Table III of every trained network, each training's
-    # figures) and 16 per method (3 methods: 194; 14 methods with a fourth round: 332); every leaf, ~1,500.
+    # The product's headline is about 146 columns whatever the bundle (Table III of every trained network, each
+    # training's figures) and 16 per method (3 methods: 194); every leaf, ~1,500.
     assert len(flat) < 160 + 20 * methods, f"{len(flat)} metrics columns for {methods} methods"
+    ablated = len(json.loads((proj / "metrics/ablation.json").read_text())["success"])
+    assert ablated == 14 and len(every) - len(flat) < 40 + 2 * ablated  # the laboratory's few per method
     breakdowns = {"per_scene", "per_scene_test", "per_scene_lambda", "ehil_per_scene", "ehil_per_shape", "grid",
                   "perturbations", "bundle_files_sha256", "files", "failures", "spilled_by_cause_ml"}
     assert not [k for k in flat if breakdowns & set(k.replace(":", ".").split("."))]
