@@ -24,8 +24,9 @@ from ehil.vocabulary import model_path
 HEADLINE = ("trials", "lambda", "success.*.seen.rate", "success.*.unseen.rate", "success.*.overall.rate",
             "success.*.overall.trials", "adaptability.*.*.rate", "manipulability.*.*.rate", "lambda_ablation.*.rate",
             "robustness.*.*.rate")
-# The laboratory's ablation runs every method: its headline is each one's overall success and EHIL against lambda.
-ABLATION_HEADLINE = ("trials", "success.*.overall.rate", "lambda_ablation.*.rate")
+# The laboratory's ablation runs every method: its headline is each one's overall success and EHIL against lambda,
+# under "ablation." so that no column of `dvc exp show` has the product's name (success.ehil.overall.rate).
+ABLATION_HEADLINE = ("ablation.trials", "ablation.success.*.overall.rate", "ablation.lambda_ablation.*.rate")
 
 
 def per_method_runs(summary: dict, methods):
@@ -62,9 +63,13 @@ def main(argv=None) -> None:
     summary_table(records).to_csv(plots / f"{name}_success.csv", index=False)
     plot_success(records, plots / f"{name}_success.png")
     videos = [(v, "videos") for v in sorted((out / "videos").glob("*.mp4"))]
-    publish(stage, cfg, summary, metrics_name=name, metrics_artifact=f"{name}_metrics.json",
-            headline=ABLATION_HEADLINE if stage == "ablation" else HEADLINE, inside=per_method_runs(summary, methods),
-            scalars=numbers({k: v for k, v in summary.items() if k != "bundle_files_sha256"}),
+    figures = {k: v for k, v in summary.items() if k != "bundle_files_sha256"}
+    if stage == "ablation":
+        doc, headline, figures = {"ablation": summary}, ABLATION_HEADLINE, {"ablation": figures}
+    else:
+        doc, headline = summary, HEADLINE
+    publish(stage, cfg, doc, metrics_name=name, metrics_artifact=f"{name}_metrics.json", headline=headline,
+            inside=per_method_runs(summary, methods), scalars=numbers(figures),
             data_hash=digest_files([model_path(p["models"], k) for k in networks_of(methods)]),
             artifacts=[out / "trials.csv", plots / f"{name}_success.png", plots / f"{name}_success.csv", *videos])
     for method, r in summary.get("success", {}).items():

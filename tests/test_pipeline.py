@@ -186,7 +186,7 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     assert ran == {f"research/dvc.yaml:{s}" for s in RESEARCH}, ran  # the product's stages were up to date
     assert (proj / "plots/world_failure_modes.png").is_file()
     # the ablation: every method on the product's success trials, and the paper's EHIL against lambda
-    ablation = json.loads((proj / "breakdowns/ablation.json").read_text())
+    ablation = json.loads((proj / "breakdowns/ablation.json").read_text())["ablation"]  # its own names
     online_doc = json.loads((proj / "breakdowns/online.json").read_text())
     assert len(ablation["success"]) == 14 and ablation["lambda_ablation"]["0.3"]["trials"] == 1
     for m in online_doc["success"]:  # the product's methods: the same trials, the same outcomes
@@ -451,7 +451,7 @@ def test_metrics_hold_the_headline_and_breakdowns_the_rest(repro):
     # The product's headline is about 146 columns whatever the bundle (Table III of every trained network, each
     # training's figures) and 16 per method (3 methods: 194); every leaf, ~1,500.
     assert len(flat) < 160 + 20 * methods, f"{len(flat)} metrics columns for {methods} methods"
-    ablated = len(json.loads((proj / "metrics/ablation.json").read_text())["success"])
+    ablated = len(json.loads((proj / "metrics/ablation.json").read_text())["ablation"]["success"])
     assert ablated == 14 and len(every) - len(flat) < 40 + 2 * ablated  # the laboratory's few per method
     breakdowns = {"per_scene", "per_scene_test", "per_scene_lambda", "ehil_per_scene", "ehil_per_shape", "grid",
                   "perturbations", "bundle_files_sha256", "files", "failures", "spilled_by_cause_ml"}
