@@ -26,6 +26,7 @@ A robot runs a method with numpy, OpenCV and ONNX Runtime alone: what needs torc
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -370,14 +371,14 @@ class FillPacedEhil(Ehil):
     classifiers = {}  # the paper's F1 and F2, drawn once, as ehil's
     ordinal = ()
 
-    def __init__(self, name: str, fill_network: str, rules, doc: str = ""):
+    def __init__(self, name: str, fill_network: str, rules):
         if fill_network not in FILL_NETWORKS:
             raise ValueError(f"method {name}: fill_network {fill_network!r}, expected one of {sorted(FILL_NETWORKS)}")
         try:
             self.rules = build_rules(rules)
         except ValueError as e:
             raise ValueError(f"method {name}: {e}") from None
-        self.name, self.fill_network, self.doc = str(name), str(fill_network), str(doc or "")
+        self.name, self.fill_network = str(name), str(fill_network)
         self.networks = (*Ehil.networks, self.fill_network)
         self.training_stages = (*Ehil.training_stages, *FILL_NETWORKS[self.fill_network])
         self.views = {self.fill_network: "target"}
@@ -386,10 +387,10 @@ class FillPacedEhil(Ehil):
     def from_config(cls, cfg) -> "FillPacedEhil":
         """From a method's config (``conf/method/<name>.yaml``, or the manifest's ``method_configs``)."""
         cfg = dict(cfg)
-        unknown = sorted(set(cfg) - {"name", "algorithm", "fill_network", "rules", "doc"})
+        unknown = sorted(set(cfg) - {"name", "algorithm", "fill_network", "rules"})
         if unknown:
             raise ValueError(f"method {cfg.get('name')}: unknown keys {unknown}")
-        return cls(cfg["name"], cfg["fill_network"], cfg.get("rules") or {}, cfg.get("doc", ""))
+        return cls(cfg["name"], cfg["fill_network"], cfg.get("rules") or {})
 
     def config(self) -> dict:
         """Its config, as ``from_config`` reads it (what the bundle's manifest carries)."""
@@ -517,6 +518,12 @@ def method_from_config(cfg) -> Method:
 
 
 def _load_preset(path: Path) -> Method:
+    """A preset's method, read once per version of its file (trial planning asks for it per trial)."""
+    return _read_preset(path, path.stat().st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=64)
+def _read_preset(path: Path, _mtime_ns: int) -> Method:
     import yaml
 
     try:
