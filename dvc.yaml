@@ -11,6 +11,7 @@ stages:
       - pipelines/episodes.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -37,6 +38,7 @@ stages:
       - pipelines/ingest.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -57,6 +59,7 @@ stages:
       - pipelines/ingest.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -78,6 +81,7 @@ stages:
       - pipelines/label.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -114,6 +118,7 @@ stages:
       - pipelines/train_phase.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -144,6 +149,7 @@ stages:
       - pipelines/train_state.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -169,6 +175,7 @@ stages:
       - pipelines/train_state_target.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -202,6 +209,7 @@ stages:
       - pipelines/train_fill.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -235,6 +243,7 @@ stages:
       - pipelines/train_action.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -260,6 +269,7 @@ stages:
       - pipelines/train_bc.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -284,6 +294,7 @@ stages:
       - pipelines/evaluate_offline.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -345,6 +356,7 @@ stages:
       - pipelines/tune_lambda.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -400,6 +412,7 @@ stages:
         - pipelines/aggregate_fill.py
         - src/ehil/__init__.py
         - src/ehil/cpu_dispatch.py
+        - src/ehil/parallel.py
         - src/ehil/config.py
         - src/ehil/tracking.py
         - src/ehil/vocabulary
@@ -459,6 +472,7 @@ stages:
         - pipelines/train_fill_dagger.py
         - src/ehil/__init__.py
         - src/ehil/cpu_dispatch.py
+        - src/ehil/parallel.py
         - src/ehil/config.py
         - src/ehil/tracking.py
         - src/ehil/vocabulary
@@ -493,6 +507,7 @@ stages:
       - pipelines/evaluate_online.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -557,6 +572,7 @@ stages:
       - pipelines/export.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -606,6 +622,7 @@ stages:
       - pipelines/explain.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary

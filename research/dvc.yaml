@@ -11,6 +11,7 @@ stages:
       - pipelines/world_failure_modes.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -40,6 +41,7 @@ stages:
       - pipelines/diagnose.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -103,6 +105,7 @@ stages:
       - pipelines/evaluate_online.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary

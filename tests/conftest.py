@@ -1,7 +1,9 @@
 """Shared fixtures: a handful of short, low-resolution episodes recorded in the world
 (the smoke profile's settings), and their ingested dataset."""
 
+import contextlib
 import shutil
+import signal
 from pathlib import Path
 
 import pytest
@@ -33,6 +35,27 @@ def stats_limits():
 def _isolated_mlflow(tmp_path, monkeypatch):
     # Tests never write into the project's own store.
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+
+
+@pytest.fixture()
+def bounded():
+    """``with bounded(seconds):`` fails the test with a TimeoutError when what it runs is still
+    running after ``seconds`` (a pool that hangs), instead of blocking the whole test run."""
+
+    @contextlib.contextmanager
+    def within(seconds: int):
+        def hangs(signum, frame):
+            raise TimeoutError(f"still running after {seconds} s: it hangs")
+
+        before = signal.signal(signal.SIGALRM, hangs)
+        signal.alarm(seconds)
+        try:
+            yield
+        finally:
+            signal.alarm(0)
+            signal.signal(signal.SIGALRM, before)
+
+    return within
 
 
 @pytest.fixture(scope="session")

@@ -112,3 +112,25 @@ def test_a_locked_tracking_store_fails_the_stage_in_bounded_time_after_writing_i
         lock.close()
     assert time.monotonic() - t0 < 90, "it hung"
     assert json.loads((tmp_path / "metrics" / "ingest.json").read_text()) == {"episodes": 2}
+
+
+def dies_on_the_second_episode(args):
+    """A recording worker's job whose process dies on one episode."""
+    from ehil.sim.record import _record_one
+
+    if args[0].episode_id.endswith("trial01"):
+        os._exit(9)
+    return _record_one(args)
+
+
+def test_a_recording_worker_that_dies_fails_the_stage_by_episode_in_bounded_time(smoke_cfg, tmp_path, bounded):
+    from omegaconf import OmegaConf
+
+    from ehil.parallel import WorkerError
+    from ehil.sim.record import record_demonstration_set
+
+    cfg = OmegaConf.merge(smoke_cfg, {"data": {"episodes": {"seen_scenes": [1], "trials_per_seen_scene": 3,
+                                                            "unseen_scenes": [], "workers": 2}},
+                                      "world": {"physics": {"time_limit_s": 0.4}}})
+    with bounded(120), pytest.raises(WorkerError, match=r"episode scene01_trial01: its worker process died, twice"):
+        record_demonstration_set(cfg, tmp_path / "episodes", progress=False, job=dies_on_the_second_episode)

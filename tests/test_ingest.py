@@ -2,6 +2,7 @@
 
 import hashlib
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -131,6 +132,25 @@ def _break(ep: Path, how: str) -> tuple[str, str]:
         for p in ep.iterdir():
             p.unlink()
         return fmt.META, "-"
+    if how == "decimal_comma":  # a spreadsheet in a comma-decimal locale
+        df = pd.read_csv(kin).astype({"wz": object})
+        df.loc[10, "wz"] = f"{df.loc[10, 'wz']:.4f}".replace(".", ",")
+        df.to_csv(kin, index=False)  # the cell is quoted: "0,1234"
+        return fmt.KINEMATICS, "wz"
+    if how == "path_as_episode_id":  # the LeRobot import writes out_dir / episode_id
+        meta["episode_id"] = "../../outside/x"
+        meta_p.write_text(json.dumps(meta))
+        return fmt.META, "episode_id"
+    if how == "negative_volume":
+        gt = pd.read_csv(ep / fmt.GROUND_TRUTH)
+        gt.loc[12, "target_ml"] = -5.0
+        gt.to_csv(ep / fmt.GROUND_TRUTH, index=False)
+        return fmt.GROUND_TRUTH, "target_ml"
+    if how == "ground_truth_not_a_number":
+        gt = pd.read_csv(ep / fmt.GROUND_TRUTH).astype({"source_ml": object})
+        gt.loc[3, "source_ml"] = "lots"
+        gt.to_csv(ep / fmt.GROUND_TRUTH, index=False)
+        return fmt.GROUND_TRUTH, "source_ml"
     if how == "kinematics_only":
         meta_p.unlink()
         (ep / fmt.VIDEO).unlink()
@@ -141,7 +161,13 @@ def _break(ep: Path, how: str) -> tuple[str, str]:
 BREAKAGES = ["truncated_video", "unreadable_video", "nan_row", "missing_column", "non_monotonic_timestamps",
              "duplicated_timestamps", "other_frame_rate", "meta_says_other_fps", "kinematics_shorter_than_video",
              "missing_meta", "malformed_meta", "meta_missing_field", "unknown_scene", "nan_start_time",
-             "infinite_capacity", "annotation_before_first_frame", "empty_folder", "kinematics_only"]
+             "infinite_capacity", "annotation_before_first_frame", "empty_folder", "kinematics_only", "decimal_comma",
+             "path_as_episode_id", "negative_volume", "ground_truth_not_a_number"]
+MESSAGES = {  # what the quarantine says, where the words matter
+    "decimal_comma": "has a decimal comma", "nan_row": "row 12 wz: missing", "negative_volume": "negative volume -5",
+    "ground_truth_not_a_number": "'lots' is not a number", "path_as_episode_id": "not a path",
+    "duplicated_timestamps": "s after",
+}
 
 
 @pytest.mark.parametrize("how", BREAKAGES)
@@ -155,6 +181,8 @@ def test_bad_episode_is_quarantined_and_the_others_ingested(episodes_copy, tmp_p
     q = result.quarantined[0]
     assert q["episode"] == victim.name
     assert any(p["file"] == file and (field == "-" or field in p["field"]) for p in q["problems"]), q
+    assert MESSAGES.get(how, "") in " ".join(p["message"] for p in q["problems"]), q
+    assert "np.float" not in json.dumps(q), "a numpy repr in a message"
     report = (tmp_path / "ds" / "report.md").read_text()
     assert victim.name in report and file in report
     assert json.loads((tmp_path / "ds" / "quarantine.json").read_text())[0]["episode"] == victim.name
@@ -219,3 +247,112 @@ def test_validate_cli_reports_the_bad_episode(episodes_copy, capsys):
     assert main([str(episodes_copy)]) == 1
     out = capsys.readouterr().out
     assert f"{victim}: {fmt.KINEMATICS} [wz]" in out and "3 of 4 episodes are valid" in out
+
+
+def _victim(episodes: Path) -> Path:
+    return sorted(p for p in episodes.iterdir() if p.is_dir())[1]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_folder_name_that_is_not_utf8_is_quarantined_before_its_video_is_opened(episodes_copy, tmp_path, workers):
+    # OpenCV crashed (a segmentation fault) on such a path, and a pool waited forever for the dead worker
+    victim = _victim(episodes_copy)
+    bad = Path(os.fsdecode(os.fsencode(episodes_copy) + b"/\xff\xfe" + os.fsencode(victim.name)))
+    victim.rename(bad)
+    result = ingest(episodes_copy, tmp_path / "ds", (64, 48), workers=workers, progress=False)
+    assert len(result.ingested) == 3 and len(result.quarantined) == 1
+    q = result.quarantined[0]
+    assert q["episode"] == "\\xff\\xfe" + victim.name and q["problems"][0]["field"] == "folder name", q
+    assert "\\xff\\xfe" in (tmp_path / "ds" / "report.md").read_text()
+
+
+def test_an_episode_linked_from_outside_the_input_is_quarantined(episodes_copy, tmp_path):
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    victim = _victim(episodes_copy)
+    shutil.move(victim, outside / victim.name)
+    (episodes_copy / victim.name).symlink_to(outside / victim.name, target_is_directory=True)
+    inside = sorted(p for p in episodes_copy.iterdir() if p.is_dir() and not p.is_symlink())[0]
+    (inside / fmt.GROUND_TRUTH_META).unlink()  # a file linked out of the input is refused too
+    (inside / fmt.GROUND_TRUTH_META).symlink_to(outside / victim.name / fmt.GROUND_TRUTH_META)
+    result = ingest(episodes_copy, tmp_path / "ds", (64, 48), workers=1, progress=False)
+    assert len(result.ingested) == 2
+    why = {q["episode"]: q["problems"][0] for q in result.quarantined}
+    assert why[victim.name]["field"] == "folder" and "outside the input folder" in why[victim.name]["message"]
+    assert why[inside.name]["file"] == fmt.GROUND_TRUTH_META
+
+
+@pytest.mark.parametrize("where", ["scratch", "inside_scratch", "previous"])
+def test_an_input_inside_ingests_own_scratch_folders_is_refused_and_kept(tmp_path, recorded, where):
+    src, _ = recorded
+    out = tmp_path / "ds"
+    inp = {"scratch": tmp_path / "ds.partial", "inside_scratch": tmp_path / "ds.partial" / "in",
+           "previous": tmp_path / "ds.previous"}[where]
+    shutil.copytree(src, inp)
+    before = tree_digest(inp)
+    with pytest.raises(IngestError, match="overlaps the input folder"):
+        ingest(inp, out, (64, 48), workers=1, progress=False)
+    assert tree_digest(inp) == before
+
+
+def test_the_new_dataset_replaces_the_old_in_one_step(episodes_copy, tmp_path, monkeypatch):
+    import ehil.data.ingest as ingest_module
+
+    out = tmp_path / "ds"
+    ingest(episodes_copy, out, (64, 48), workers=1, progress=False)
+    old = tree_digest(out)
+    seen = []
+    exchange = ingest_module._exchange
+
+    def watched(a, b):
+        seen.append(tree_digest(b))  # what out_dir holds just before the swap: the old dataset, whole
+        done = exchange(a, b)
+        seen.append(tree_digest(b))
+        return done
+
+    monkeypatch.setattr(ingest_module, "_exchange", watched)
+    _break(_victim(episodes_copy), "unknown_scene")
+    result = ingest(episodes_copy, out, (64, 48), workers=1, progress=False)
+    assert seen[0] == old and seen[1] == tree_digest(out) != old and len(result.ingested) == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ds", "episodes"], "a scratch folder was left"
+
+
+def test_a_swap_cut_short_where_there_is_no_atomic_exchange_loses_nothing(episodes_copy, tmp_path, monkeypatch):
+    import ehil.data.ingest as ingest_module
+
+    out = tmp_path / "ds"
+    ingest(episodes_copy, out, (64, 48), workers=1, progress=False)
+    old = tree_digest(out)
+    monkeypatch.setattr(ingest_module, "_exchange", lambda a, b: False)
+    real_rename = Path.rename
+
+    def killed_after_the_first_rename(self, target):
+        if Path(target).name == "ds":
+            raise KeyboardInterrupt("killed between the two renames")
+        return real_rename(self, target)
+
+    monkeypatch.setattr(Path, "rename", killed_after_the_first_rename)
+    with pytest.raises(KeyboardInterrupt):
+        ingest(episodes_copy, out, (64, 48), workers=1, progress=False)
+    assert not out.exists() and tree_digest(tmp_path / "ds.previous") == old
+    monkeypatch.setattr(Path, "rename", real_rename)
+    monkeypatch.undo()
+    _break(_victim(episodes_copy), "unknown_scene")
+    result = ingest(episodes_copy, out, (64, 48), workers=1, progress=False)  # the old one is put back, then replaced
+    assert len(result.ingested) == 3 and not (tmp_path / "ds.previous").exists()
+
+
+def dies_on_the_second_episode(args):
+    """An ingest worker's job whose process dies on one episode (as OpenCV's crash did)."""
+    from ehil.data.ingest import _load_episode
+
+    if Path(args[0]).name == sorted(p.name for p in Path(args[1]).iterdir())[1]:
+        os._exit(11)
+    return _load_episode(args)
+
+
+def test_an_ingest_worker_that_dies_fails_the_stage_by_episode_in_bounded_time(episodes_copy, tmp_path, bounded):
+    victim = _victim(episodes_copy)
+    with bounded(120), pytest.raises(IngestError, match=f"episode {victim.name}: its worker process died, twice"):
+        ingest(episodes_copy, tmp_path / "ds", (64, 48), workers=2, progress=False, job=dies_on_the_second_episode)
+    assert not (tmp_path / "ds.partial").exists()

@@ -255,3 +255,13 @@ def _edit_episodes(root, **kw):
     for k, v in kw.items():
         eps[k] = v
     eps.to_parquet(path, index=False)
+
+
+@pytest.mark.parametrize("episode_id", ["../../outside/x", "/etc/x", "..", ""])
+def test_an_episode_id_that_is_a_path_is_refused_and_nothing_is_written_outside(tmp_path, episode_id):
+    _foreign_dataset(tmp_path / "so101")
+    with pytest.raises(LeRobotError, match=r"meta/episodes: episode 0, episode_id \(from meta_defaults\)"):
+        import_lerobot(tmp_path / "so101", tmp_path / "out" / "episodes", tilt="observation.state:wrist_roll",
+                       meta={**META, "episode_id": episode_id}, tilt_axis="-wx", progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "so101"]
+    assert not any((tmp_path / "out").rglob("*.mp4"))

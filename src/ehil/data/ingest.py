@@ -17,16 +17,19 @@ Nothing under the input folder is modified.
 
 from __future__ import annotations
 
+import ctypes
+import errno
 import json
+import os
 import shutil
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from ehil.parallel import run_parallel
 from ehil.vocabulary import crop_view
 from ehil.vocabulary import episode_format as fmt
 from ehil.vocabulary.scenes import scene_ids
@@ -60,14 +63,20 @@ class IngestResult:
         }
 
 
+def _relative(path, root) -> str:
+    """An episode's folder as the quarantine and the report name it: relative to the input, printable."""
+    path = Path(path)
+    return fmt.shown(path.relative_to(root) if path.is_relative_to(root) else path)
+
+
 def _load_episode(args):
     """Validate, decode and align one episode (runs in a worker process)."""
     import cv2
 
     cv2.setNumThreads(1)
     path, input_root, resolution, fps, known_scenes, box = args
-    chk = fmt.validate_episode(path, known_scenes=known_scenes, fps=fps, decode=False)
-    rel = str(Path(path).relative_to(input_root)) if Path(path).is_relative_to(input_root) else str(path)
+    chk = fmt.validate_episode(path, known_scenes=known_scenes, fps=fps, decode=False, root=input_root)
+    rel = _relative(path, input_root)
     if not chk.ok:
         return False, {"episode": rel, "problems": [p.__dict__ for p in chk.problems]}
     meta = chk.meta
@@ -106,26 +115,11 @@ def _load_episode(args):
         for col in fmt.KINEMATICS_COLUMNS[1:]:
             table[col] = np.interp(t, ts, kin[col].to_numpy())
         table["omega"] = fmt.tilt_rate(table, meta["tilt_axis"])
-        gt_path = Path(path) / fmt.GROUND_TRUTH
-        if gt_path.is_file():
-            try:
-                gt = pd.read_csv(gt_path)
-            except Exception as e:
-                gt = None
-                problems.append(fmt.Problem(fmt.GROUND_TRUTH, "-", f"unreadable CSV ({e})"))
-            if gt is not None:
-                if len(gt) != n:
-                    problems.append(fmt.Problem(fmt.GROUND_TRUTH, "-", f"{len(gt)} rows for {n} video frames"))
-                else:
-                    for col in gt.columns:
-                        if col != "frame":
-                            table[GT_PREFIX + col] = gt[col].to_numpy()
-        gt_meta = Path(path) / fmt.GROUND_TRUTH_META
-        if gt_meta.is_file():
-            try:
-                truth = json.loads(gt_meta.read_text())
-            except json.JSONDecodeError as e:
-                problems.append(fmt.Problem(fmt.GROUND_TRUTH_META, "-", f"not valid JSON ({e})"))
+        if chk.ground_truth is not None:
+            for col in chk.ground_truth.columns:
+                if col != "frame":
+                    table[GT_PREFIX + col] = chk.ground_truth[col].to_numpy()
+        truth = chk.truth
     if problems:
         return False, {"episode": rel, "problems": [p.__dict__ for p in problems]}
     record = {
@@ -144,17 +138,26 @@ def _load_episode(args):
 
 
 def ingest(input_dir, out_dir, resolution=(128, 96), fps: float = 25.0, min_good_episodes: int = 1,
-           workers: int = 2, known_scenes=None, progress: bool = True, box=None) -> IngestResult:
+           workers: int = 2, known_scenes=None, progress: bool = True, box=None, job=None) -> IngestResult:
     """Validate and decode every episode under ``input_dir`` into ``out_dir`` (see the module's doc).
     ``box``: a view's crop (x0, y0, x1, y1, fractions of the frame) taken before the resize;
-    None: the whole frame."""
+    None: the whole frame. An episode whose worker process dies twice fails the stage naming it
+    (``ehil.parallel.run_parallel``); ``job``: what a worker runs for an episode (tests pass one
+    that dies)."""
     input_dir, out_dir = Path(input_dir), Path(out_dir)
     if not input_dir.is_dir():
         raise IngestError(f"{input_dir}: input folder does not exist")
-    inp, out = input_dir.resolve(), out_dir.resolve()
-    if inp == out or inp in out.parents or out in inp.parents:  # before anything is deleted
-        raise IngestError(f"out_dir {out_dir} overlaps the input folder {input_dir}: ingest replaces its out_dir, "
-                          f"which would delete recordings; choose a folder outside the input")
+    inp = input_dir.resolve()
+    final = out_dir
+    scratch, previous = _scratch(final), _previous(final)
+    for what in (final, scratch, previous):  # before anything is deleted
+        o = what.resolve()
+        if inp == o or inp in o.parents or o in inp.parents:
+            raise IngestError(f"out_dir {out_dir} overlaps the input folder {input_dir} (ingest writes {what}): "
+                              f"ingest replaces its out_dir and clears its scratch folders, which would delete "
+                              f"recordings; choose a folder outside the input")
+    if previous.is_dir() and not final.exists():  # a swap cut short: the last good dataset, put back
+        previous.rename(final)
     paths = fmt.find_episodes(input_dir)
     if not paths:
         raise IngestError(f"{input_dir}: no episode folders (folders with {fmt.META} or {fmt.VIDEO}, or any folder) found")
@@ -162,19 +165,19 @@ def ingest(input_dir, out_dir, resolution=(128, 96), fps: float = 25.0, min_good
         known_scenes = scene_ids()
     # Written beside out_dir and swapped in when complete: a failure (a full disk, an unwritable
     # folder, a crash) leaves the last good dataset as it was and nothing that looks complete.
-    final, out_dir = out_dir, out_dir.with_name(out_dir.name + ".partial")
-    if out_dir.exists():
-        shutil.rmtree(out_dir)
+    if scratch.exists():
+        shutil.rmtree(scratch)
     try:
-        ingested, quarantined, offset = _write_dataset(out_dir, paths, input_dir, resolution, fps, known_scenes,
-                                                       workers, progress, box)
-        if final.exists():
-            shutil.rmtree(final)
-        out_dir.rename(final)
+        ingested, quarantined, offset = _write_dataset(scratch, paths, input_dir, resolution, fps, known_scenes,
+                                                       workers, progress, box, job or _load_episode)
+        swap_in(scratch, final)
     except OSError as e:
-        shutil.rmtree(out_dir, ignore_errors=True)
+        shutil.rmtree(scratch, ignore_errors=True)
         raise IngestError(f"writing the dataset failed: {e.strerror or e}"
                           f"{f' ({e.filename})' if e.filename else ''}; {final} is as it was") from e
+    except BaseException:  # an episode that failed by name, a Ctrl-C: the scratch folder goes, the dataset stays
+        shutil.rmtree(scratch, ignore_errors=True)
+        raise
     result = IngestResult(final, ingested, quarantined, offset)
     if len(ingested) < min_good_episodes:
         raise IngestError(f"only {len(ingested)} of {len(paths)} episodes under {input_dir} passed validation "
@@ -183,7 +186,7 @@ def ingest(input_dir, out_dir, resolution=(128, 96), fps: float = 25.0, min_good
 
 
 def _write_dataset(out_dir: Path, paths, input_dir: Path, resolution, fps, known_scenes, workers: int,
-                   progress: bool, box=None):
+                   progress: bool, box, job):
     """Validate, decode and write every episode into ``out_dir``; returns the ingested records,
     the quarantined ones and the number of frames."""
     out_dir.mkdir(parents=True)
@@ -218,13 +221,9 @@ def _write_dataset(out_dir: Path, paths, input_dir: Path, resolution, fps, known
                 quarantined.append(payload)
             bar.update()
 
-        if workers <= 1:
-            for job in jobs:
-                consume(_load_episode(job))
-        else:
-            with get_context("spawn").Pool(workers) as pool:
-                for result in pool.imap(_load_episode, jobs):
-                    consume(result)
+        for _, result in run_parallel(job, jobs, workers, lambda j: f"episode {_relative(j[0], j[1])}",
+                                      error=IngestError, ordered=True, say=bar.write):
+            consume(result)
     bar.close()
     _write_frames(out_dir / "frames.npy", raw_path, (offset, resolution[1], resolution[0], 3))
     index = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
@@ -234,6 +233,50 @@ def _write_dataset(out_dir: Path, paths, input_dir: Path, resolution, fps, known
     (out_dir / "report.md").write_text(render_report(IngestResult(out_dir, ingested, quarantined, offset), input_dir,
                                                      resolution, box))
     return ingested, quarantined, offset
+
+
+def _scratch(final: Path) -> Path:
+    return final.with_name(final.name + ".partial")
+
+
+def _previous(final: Path) -> Path:
+    return final.with_name(final.name + ".previous")
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two folders in one step (Linux's renameat2 with RENAME_EXCHANGE); False where the
+    system or the file system has no such call."""
+    try:
+        renameat2 = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return False
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    at_fdcwd, rename_exchange = -100, 2
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.EOPNOTSUPP, errno.EXDEV):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def swap_in(new: Path, final: Path) -> None:
+    """Put the finished folder ``new`` at ``final``, the old one going: at every moment ``final``
+    is the old folder or the new one, never missing and never half of each. Where the file system
+    cannot swap in one step, the old folder waits at ``<final>.previous`` until the new is in place
+    (and ``ingest`` puts it back if the swap was cut short there)."""
+    if not final.exists():
+        new.rename(final)
+        return
+    if _exchange(new, final):
+        shutil.rmtree(new)  # now the old dataset
+        return
+    previous = _previous(final)
+    if previous.exists():
+        shutil.rmtree(previous)
+    final.rename(previous)
+    new.rename(final)
+    shutil.rmtree(previous)
 
 
 def _write_frames(npy_path: Path, raw_path: Path, shape) -> None:

@@ -527,7 +527,12 @@ def _write_episode(out_dir: Path, row: dict, ep: pd.DataFrame, frames, info: dic
     h, w = frames[0].shape[:2]
     meta.update({"fps": info["fps"], "resolution": [int(w), int(h)]})
     meta.setdefault("video_start_time", 0.0)  # an export keeps its rig clock: timestamps count from it
-    folder = out_dir / str(meta["episode_id"])
+    episode_id = meta.get("episode_id")
+    why = fmt.episode_id_problem(episode_id) if isinstance(episode_id, str) else f"{episode_id!r} is not text"
+    if why:  # it becomes the episode's folder: "../x" would write outside out_dir
+        where = f"{META_COLUMN}.episode_id" if own else "episode_id (from meta_defaults)"
+        raise LeRobotError(f"{dataset_dir}/meta/episodes: episode {int(row['episode_index'])}, {where}: {why}")
+    folder = out_dir / episode_id
     if folder.exists():
         raise LeRobotError(f"{folder}: already exists; an import does not overwrite an episode")
     tmp = folder.with_name(folder.name + ".partial")

@@ -27,11 +27,11 @@ def main(argv=None) -> int:
         return 1
     bad = 0
     for p in paths:
-        chk = fmt.validate_episode(p, known_scenes=scene_ids(), fps=args.fps)
+        chk = fmt.validate_episode(p, known_scenes=scene_ids(), fps=args.fps, root=args.root)
         if not chk.ok:
             bad += 1
             for problem in chk.problems:
-                print(f"{p}: {problem}")
+                print(f"{fmt.shown(p)}: {problem}")
     print(f"{len(paths) - bad} of {len(paths)} episodes are valid")
     return 1 if bad else 0
 

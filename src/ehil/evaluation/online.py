@@ -16,10 +16,7 @@ from __future__ import annotations
 
 import math
 import tempfile
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +28,7 @@ from ehil.deploy.bundle import load_bundle, read_manifest
 from ehil.deploy.export import write_bundle
 from ehil.deploy.runtime import Runtime
 from ehil.evaluation.lambda_tuning import read_tuned_lambda
+from ehil.parallel import WorkerError, run_parallel
 from ehil.plotting import pyplot, save_figure
 from ehil.policy.constraints import limits_from_labels
 from ehil.policy.methods import get_method, read_demonstrators
@@ -145,12 +143,8 @@ def _run_one(args):
     return res.record, res.trace
 
 
-class TrialError(RuntimeError):
+class TrialError(WorkerError):
     """A closed-loop trial that could not be run, by its id."""
-
-
-def _pool(workers: int, init) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_init_worker, initargs=init)
 
 
 def run_trials(bundle_dir, trials: list[Trial], physics=None, resolution=CAMERA_RESOLUTION, workers: int = 2,
@@ -158,57 +152,22 @@ def run_trials(bundle_dir, trials: list[Trial], physics=None, resolution=CAMERA_
                worker_extra: dict | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """All trials, in parallel on ``workers`` processes, with a progress bar. Returns the per-trial
     records and the per-step traces (every decision, with its probabilities and rules), in the
-    trials' order. A trial that raises fails the run with a TrialError naming it. A worker
-    process that dies (killed, out of memory) takes its trial with it: the unfinished trials are
-    run again one at a time in a fresh process, and one whose process dies again fails the run
-    with a TrialError naming it. ``job``: what a worker runs for a trial (tests pass one that dies);
-    ``worker_extra``: what such a job needs beside the bundle (``_WORKER["extra"]`` in the worker)."""
+    trials' order. A trial that raises fails the run with a TrialError naming it; a worker
+    process that dies costs its unfinished trials a rerun, and one that dies again fails the run
+    with a TrialError naming it (``ehil.parallel.run_parallel``). ``job``: what a worker runs for
+    a trial (tests pass one that dies); ``worker_extra``: what such a job needs beside the bundle
+    (``_WORKER["extra"]`` in the worker)."""
     if video_dir:
         Path(video_dir).mkdir(parents=True, exist_ok=True)
     jobs = [(t, str(video_dir) if video_dir else None) for t in trials]
     bar = tqdm(total=len(jobs), desc="closed-loop trials", unit="trial", disable=not progress)
     init = (str(bundle_dir), physics, tuple(resolution), worker_extra)
     done: dict[int, tuple] = {}
-
-    def finished(i, result):
+    for i, result in run_parallel(job, jobs, workers, lambda j: f"trial {j[0].trial_id}", initializer=_init_worker,
+                                  initargs=init, error=TrialError, say=bar.write):
         done[i] = result
         bar.set_postfix_str(f"{result[0]['trial_id'][:28]} {'ok' if result[0]['success'] else 'fail'}")
         bar.update()
-
-    def failed(i, e):
-        raise TrialError(f"trial {jobs[i][0].trial_id}: {type(e).__name__}: {e}") from e
-
-    if workers <= 1:
-        _init_worker(*init)
-        for i, j in enumerate(jobs):
-            try:
-                finished(i, job(j))
-            except Exception as e:  # noqa: BLE001 - named and re-raised
-                failed(i, e)
-    else:
-        try:
-            with _pool(workers, init) as pool:
-                futures = {pool.submit(job, j): i for i, j in enumerate(jobs)}
-                for fut in as_completed(futures):
-                    try:
-                        finished(futures[fut], fut.result())
-                    except BrokenProcessPool:
-                        raise
-                    except Exception as e:  # noqa: BLE001 - named and re-raised
-                        pool.shutdown(wait=False, cancel_futures=True)
-                        failed(futures[fut], e)
-        except BrokenProcessPool:
-            lost = [i for i in range(len(jobs)) if i not in done]
-            bar.write(f"a worker process died; running the {len(lost)} unfinished trials again, one at a time")
-            for i in lost:
-                try:
-                    with _pool(1, init) as pool:
-                        finished(i, pool.submit(job, jobs[i]).result())
-                except BrokenProcessPool:
-                    raise TrialError(f"trial {jobs[i][0].trial_id}: its worker process died, twice (in the pool and "
-                                     f"alone)") from None
-                except Exception as e:  # noqa: BLE001 - named and re-raised
-                    failed(i, e)
     bar.close()
     records = [done[i][0] for i in range(len(jobs))]
     traces = [done[i][1] for i in range(len(jobs))]

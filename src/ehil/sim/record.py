@@ -143,11 +143,13 @@ def _record_one(args):
     return record_demonstration(spec, out_root, resolution, physics, codec)
 
 
-def record_demonstration_set(cfg, out_dir: Path | None = None, progress: bool = True) -> pd.DataFrame:
-    """Record the whole demonstration set of ``cfg`` (world + data.episodes) in parallel."""
-    from multiprocessing import get_context
-
+def record_demonstration_set(cfg, out_dir: Path | None = None, progress: bool = True, job=_record_one) -> pd.DataFrame:
+    """Record the whole demonstration set of ``cfg`` (world + data.episodes) in parallel. An episode
+    that cannot be recorded (it raises, or its worker process dies twice) fails the run naming it
+    (``ehil.parallel.run_parallel``). ``job``: what a worker runs for an episode (tests pass one that dies)."""
     from tqdm import tqdm
+
+    from ehil.parallel import run_parallel
 
     ep = cfg.data.episodes
     out_root = Path(out_dir or ep.out_dir)
@@ -158,18 +160,12 @@ def record_demonstration_set(cfg, out_dir: Path | None = None, progress: bool = 
     physics = PhysicsConfig(**dict(cfg.world.physics))
     resolution = tuple(int(v) for v in cfg.world.resolution)
     jobs = [(s, out_root, resolution, physics, str(cfg.world.video_codec)) for s in specs]
-    workers = max(1, int(ep.workers))
     bar = tqdm(total=len(jobs), desc="recording episodes", unit="episode", disable=not progress)
     rows = []
-    if workers == 1:
-        for job in jobs:
-            rows.append(_record_one(job))
-            bar.update()
-    else:
-        with get_context("spawn").Pool(workers) as pool:
-            for row in pool.imap(_record_one, jobs):
-                rows.append(row)
-                bar.update()
+    for _, row in run_parallel(job, jobs, max(1, int(ep.workers)), lambda j: f"episode {j[0].episode_id}",
+                               ordered=True, say=bar.write):
+        rows.append(row)
+        bar.update()
     bar.close()
     return pd.DataFrame(rows)
 

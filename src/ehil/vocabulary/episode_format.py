@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -76,6 +78,8 @@ class EpisodeCheck:
     kinematics: pd.DataFrame | None = None
     annotations: dict | None = None
     video_frames: int | None = None
+    ground_truth: pd.DataFrame | None = None  # ground_truth.csv, where the recording has one (the world's)
+    truth: dict | None = None  # ground_truth.json
 
     @property
     def ok(self) -> bool:
@@ -120,6 +124,56 @@ def _non_finite(doc, prefix: str = ""):
             yield from _non_finite(v, f"{name}.")
 
 
+def shown(path) -> str:
+    """A path as text that prints anywhere: bytes that are not UTF-8 as \\x escapes."""
+    return os.fsencode(str(path)).decode("utf-8", "backslashreplace")
+
+
+def episode_id_problem(episode_id: str) -> str | None:
+    """Why ``episode_id`` cannot name an episode's folder, or None. It becomes a folder name (the
+    LeRobot import writes ``out_dir / episode_id``), so it is one plain path component."""
+    if not episode_id.strip():
+        return "is empty"
+    bad = sorted({c for c in episode_id if c in "/\\" or ord(c) < 32 or c == "\x7f"})
+    if bad:
+        return f"{episode_id!r} contains {', '.join(repr(c) for c in bad)}: an id is one folder name, not a path"
+    if episode_id in (".", "..") or episode_id.startswith("."):
+        return f"{episode_id!r} would be a hidden or relative folder; start it with a letter or digit"
+    if len(episode_id.encode("utf-8", "surrogatepass")) > 200:
+        return f"is {len(episode_id)} characters long (at most 200)"
+    return None
+
+
+_DECIMAL_COMMA = re.compile(r"^\s*[+-]?\d+,\d+\s*$")
+
+
+def _bad_cell(raw) -> str:
+    """What is wrong with one cell of a CSV that should hold a finite number."""
+    if raw is None or (isinstance(raw, float) and math.isnan(raw)) or (isinstance(raw, str) and not raw.strip()):
+        return "missing"
+    if isinstance(raw, str) and _DECIMAL_COMMA.match(raw):
+        return f"{raw.strip()!r} has a decimal comma (write {raw.strip().replace(',', '.')!r})"
+    try:
+        float(raw)
+    except (TypeError, ValueError):
+        return f"{raw!r} is not a number"
+    return f"{raw!r} is not finite"
+
+
+def _number_problems(df: pd.DataFrame, columns) -> tuple[pd.DataFrame, str | None, str | None]:
+    """``df``'s ``columns`` as numbers; with the first bad column and a message naming up to five
+    bad cells (row numbers as in the file: the header is row 1), or Nones."""
+    numeric = df[list(columns)].apply(pd.to_numeric, errors="coerce")
+    bad = (numeric.isna() | ~np.isfinite(numeric.to_numpy(dtype=float, na_value=np.nan))).to_numpy()
+    if not bad.any():
+        return numeric, None, None
+    rows, cols = np.nonzero(bad)
+    cells = [f"row {r + 2} {columns[c]}: {_bad_cell(df.iat[r, df.columns.get_loc(columns[c])])}"
+             for r, c in list(zip(rows, cols))[:5]]
+    more = f" (and {len(rows) - 5} more)" if len(rows) > 5 else ""
+    return numeric, columns[cols[0]], "; ".join(cells) + more
+
+
 def _check_meta(chk: EpisodeCheck, known_scenes, fps: float) -> None:
     p = chk.path / META
     if not p.is_file():
@@ -146,6 +200,9 @@ def _check_meta(chk: EpisodeCheck, known_scenes, fps: float) -> None:
         chk.add(META, name, f"{value!r} is not a finite number")
     if chk.problems:
         return
+    why = episode_id_problem(meta["episode_id"])
+    if why:
+        chk.add(META, "episode_id", why)
     if meta["format_version"] != FORMAT_VERSION:
         chk.add(META, "format_version", f"version {meta['format_version']} is not {FORMAT_VERSION}")
     if meta["source"] not in SOURCES:
@@ -186,20 +243,17 @@ def _check_kinematics(chk: EpisodeCheck) -> None:
     if len(df) < 2:
         chk.add(KINEMATICS, "-", f"only {len(df)} rows")
         return
-    numeric = df.apply(pd.to_numeric, errors="coerce")
-    bad = numeric.isna() | ~np.isfinite(numeric.to_numpy(dtype=float, na_value=np.nan))
-    if bad.to_numpy().any():
-        rows, cols = np.nonzero(bad.to_numpy())
-        where = ", ".join(f"row {r + 2} {df.columns[c]}" for r, c in list(zip(rows, cols))[:5])
-        more = f" (and {len(rows) - 5} more)" if len(rows) > 5 else ""
-        chk.add(KINEMATICS, df.columns[cols[0]], f"missing or non-finite values at {where}{more}")
+    numeric, column, message = _number_problems(df, KINEMATICS_COLUMNS)
+    if column:
+        chk.add(KINEMATICS, column, message)
         return
     ts = numeric["timestamp"].to_numpy()
     d = np.diff(ts)
     if (d <= 0).any():
         i = int(np.argmax(d <= 0))
         kind = "duplicated" if d[i] == 0 else "decreasing"
-        chk.add(KINEMATICS, "timestamp", f"{kind} timestamp at row {i + 3} ({ts[i + 1]!r} after {ts[i]!r}); timestamps must increase")
+        chk.add(KINEMATICS, "timestamp", f"{kind} timestamp at row {i + 3} ({float(ts[i + 1]):.6f} s after "
+                                         f"{float(ts[i]):.6f} s); timestamps must increase")
         return
     chk.kinematics = numeric
 
@@ -277,16 +331,87 @@ def _check_video(chk: EpisodeCheck, decode: bool) -> None:
         cap.release()
 
 
-def validate_episode(path: Path, known_scenes=None, fps: float = 25.0, decode: bool = True) -> EpisodeCheck:
-    """Check one episode folder against the format. ``decode`` reads every frame (catches truncation)."""
+def _check_ground_truth(chk: EpisodeCheck) -> None:
+    """ground_truth.csv and ground_truth.json, where the recording has them (the world writes them;
+    a rig has none). Volumes (``*_ml``) and flows (``*_ml_s``) are finite and not negative."""
+    p = chk.path / GROUND_TRUTH
+    if p.is_file():
+        try:
+            gt = pd.read_csv(p)
+        except Exception as e:  # pandas raises several types for unparsable CSV
+            chk.add(GROUND_TRUTH, "-", f"unreadable CSV ({e.__class__.__name__}: {e})")
+        else:
+            # numbers, where any value of a column is one (the world's operator_mode is text)
+            columns = [c for c in gt.columns if c != "frame" and pd.to_numeric(gt[c], errors="coerce").notna().any()]
+            numeric, column, message = _number_problems(gt, columns) if columns else (gt, None, None)
+            if column:
+                chk.add(GROUND_TRUTH, column, message)
+            else:
+                for c in (c for c in columns if c.endswith(("_ml", "_ml_s"))):
+                    negative = np.flatnonzero(numeric[c].to_numpy() < 0)
+                    if len(negative):
+                        r = int(negative[0])
+                        chk.add(GROUND_TRUTH, c, f"negative volume {float(numeric[c].iat[r]):g} at row {r + 2}"
+                                                 f"{f' (and {len(negative) - 1} more rows)' if len(negative) > 1 else ''}"
+                                                 "; volumes and flows are at least 0")
+                        break
+                else:
+                    chk.ground_truth = gt
+    p = chk.path / GROUND_TRUTH_META
+    if p.is_file():
+        try:
+            truth = json.loads(p.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            chk.add(GROUND_TRUTH_META, "-", f"not valid JSON ({e})")
+        else:
+            if isinstance(truth, dict):
+                chk.truth = truth
+            else:
+                chk.add(GROUND_TRUTH_META, "-", "must be a JSON object")
+
+
+FILES = (META, VIDEO, KINEMATICS, ANNOTATIONS, GROUND_TRUTH, GROUND_TRUTH_META)
+
+
+def _check_place(chk: EpisodeCheck, root: Path | None) -> None:
+    """The folder's name is text, and the folder and its files are inside ``root`` (links out are
+    refused: ingest reads what is in the input folder, nothing else)."""
+    try:
+        str(chk.path).encode("utf-8")
+    except UnicodeEncodeError:
+        chk.add("-", "folder name", f"{shown(chk.path.name)!r} is not valid UTF-8; rename the folder")
+        return
+    if root is None:
+        return
+    inside = Path(root).resolve()
+    target = chk.path.resolve()
+    if not target.is_relative_to(inside):
+        chk.add("-", "folder", f"a link to {target}, outside the input folder {root}; copy the episode in instead")
+        return
+    for name in FILES:
+        f = chk.path / name
+        if f.is_symlink() and not f.resolve().is_relative_to(inside):
+            chk.add(name, "-", f"a link to {f.resolve()}, outside the input folder {root}; copy the file in instead")
+
+
+def validate_episode(path: Path, known_scenes=None, fps: float = 25.0, decode: bool = True,
+                     root: Path | None = None) -> EpisodeCheck:
+    """Check one episode folder against the format. ``decode`` reads every frame (catches
+    truncation); ``root``: the input folder it must lie in (links out of it are refused). The
+    video is opened only once the folder's name and meta.json have passed."""
     chk = EpisodeCheck(Path(path))
+    _check_place(chk, root)
+    if chk.problems:
+        return chk
     if not chk.path.is_dir():
         chk.add("-", "-", "not a directory")
         return chk
     _check_meta(chk, known_scenes, fps)
     _check_kinematics(chk)
     _check_annotations(chk)
-    _check_video(chk, decode)
+    _check_ground_truth(chk)
+    if chk.meta is not None:
+        _check_video(chk, decode)
     if chk.ok:
         check_lengths(chk)
     return chk
@@ -306,6 +431,8 @@ def check_lengths(chk: EpisodeCheck) -> None:
         chk.add(KINEMATICS, "timestamp",
                 f"kinematics run to {ts[-1]:.3f} s, past the video's last frame at {video_end:.3f} s: "
                 "video and kinematics differ in length")
+    if chk.ground_truth is not None and len(chk.ground_truth) != chk.video_frames:
+        chk.add(GROUND_TRUTH, "-", f"{len(chk.ground_truth)} rows for {chk.video_frames} video frames")
     if chk.annotations is not None:
         for key in ("phases", "states"):
             late = [f for f in chk.annotations[key] if f >= chk.video_frames]
