@@ -10,7 +10,7 @@ from pathlib import Path
 from ehil.policy.methods import configure
 from ehil.config import load_params, paths
 from ehil.evaluation.diagnose import diagnose, ladder_table, plot_ladder
-from ehil.tracking import numbers, publish
+from ehil.tracking import publish
 
 # What `dvc metrics show` lists; per scene, per shape and per rung counts are in breakdowns/diagnose.json.
 HEADLINE = ("rungs.*.seen.rate", "rungs.*.unseen.rate", "rungs.*.overall.rate", "slow_fill")
@@ -31,7 +31,7 @@ def main() -> None:
     table = ladder_table(summary)
     table.to_csv(plots / "diagnose_ladder.csv", index=False)
     plot_ladder(table, plots / "diagnose_ladder.png")
-    publish("diagnose", cfg, summary, scalars=numbers({"rungs": summary["rungs"], "slow_fill": summary["slow_fill"]}),
+    publish("diagnose", cfg, summary, logged=("rungs", "slow_fill"),
             headline=HEADLINE,
             artifacts=[out / "ladder_trials.csv", out / "slowing_delays.csv", plots / "diagnose_ladder.png",
                        plots / "diagnose_ladder.csv"])

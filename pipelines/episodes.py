@@ -17,7 +17,7 @@ def main() -> None:
     cfg = load_params()
     summary = record_demonstration_set(cfg)
     metrics = summarise_recordings(summary, list(cfg.data.episodes.seen_scenes))
-    publish("episodes", cfg, metrics, scalars={k: v for k, v in metrics.items() if isinstance(v, (int, float))},
+    publish("episodes", cfg, metrics,
             inside=lambda run: mlflow.log_table(summary, "recording_summary.json"))
     print(json.dumps(metrics, indent=2))
 

@@ -24,10 +24,8 @@ def main() -> None:
     methods = known_methods()  # the paper's and every preset: every network the pipeline trains
     metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], plots, methods, int(cfg.train.frame_stride),
                                views=view_datasets(cfg, methods))
-    scalars = {f"{split}_{k}": v for split, row in metrics["table3"].items() for k, v in row.items()}
-    scalars.update({k: v for k, v in metrics.items() if k.endswith("_test_errors_adjacent_fraction")})
-    scalars.update({f"test_scene{s}_{k}": v for s, row in metrics["per_scene_test"].items() for k, v in row.items()})
-    publish("evaluate_offline", cfg, metrics, metrics_name="offline", scalars=scalars, metrics_artifact="offline_metrics.json",
+    publish("evaluate_offline", cfg, metrics, metrics_name="offline",
+            logged=("table3", "*_test_errors_adjacent_fraction", "per_scene_test"), metrics_artifact="offline_metrics.json",
             headline=HEADLINE,
             data_hash=digest_files([p["labels"] / "labels.parquet", *(model_path(p["models"], k) for k in networks_of(methods))]),
             artifacts=[*sorted(plots.glob("confusion_*.png")), plots / "offline_per_scene.csv"])

@@ -25,19 +25,20 @@ HEADLINE = ("trials", "lambda", "success.*.seen.rate", "success.*.unseen.rate", 
             "success.*.overall.trials", "adaptability.*.*.rate", "manipulability.*.*.rate", "lambda_ablation.*.rate",
             "robustness.*.*.rate")
 # The laboratory's ablation runs every method: its headline is each one's overall success and EHIL against lambda,
-# under "ablation." so that no column of `dvc exp show` has the product's name (success.ehil.overall.rate).
-ABLATION_HEADLINE = ("ablation.trials", "ablation.success.*.overall.rate", "ablation.lambda_ablation.*.rate")
+# named ablation.success.<method>.overall.rate: no column of `dvc exp show` has the product's name.
+ABLATION_HEADLINE = ("trials", "success.*.overall.rate", "lambda_ablation.*.rate")
 
 
-def per_method_runs(summary: dict, methods):
-    """One child run per method under the stage's run, its figures named as a sweep job's
-    (success.seen.rate, ...) and its params as a sweep job's method (``Method.params``): the
-    MLflow UI charts EHIL against BC across them and lists how the variants differ."""
+def per_method_runs(summary: dict, methods, document: str):
+    """One child run per method under the stage's run, with the method's figures by the names DVC
+    and the stage's run give them (online.success.ehil.seen.rate), as a sweep job of the method
+    has them, and its params as a sweep job's (``Method.params``): the MLflow UI lists how the
+    variants differ."""
     def inside(run):
         for method in methods:
             with child_run(method, tags={"method": method, "ehil.kind": "method"}):
                 mlflow.log_params(get_method(method).params())
-                mlflow.log_metrics(numbers(method_figures(summary, method)))
+                mlflow.log_metrics(numbers(method_figures(summary, method), document))
     return inside
 
 
@@ -63,13 +64,9 @@ def main(argv=None) -> None:
     summary_table(records).to_csv(plots / f"{name}_success.csv", index=False)
     plot_success(records, plots / f"{name}_success.png")
     videos = [(v, "videos") for v in sorted((out / "videos").glob("*.mp4"))]
-    figures = {k: v for k, v in summary.items() if k != "bundle_files_sha256"}
-    if stage == "ablation":
-        doc, headline, figures = {"ablation": summary}, ABLATION_HEADLINE, {"ablation": figures}
-    else:
-        doc, headline = summary, HEADLINE
-    publish(stage, cfg, doc, metrics_name=name, metrics_artifact=f"{name}_metrics.json", headline=headline,
-            inside=per_method_runs(summary, methods), scalars=numbers(figures),
+    headline = ABLATION_HEADLINE if stage == "ablation" else HEADLINE
+    publish(stage, cfg, summary, metrics_name=name, metrics_artifact=f"{name}_metrics.json", headline=headline,
+            inside=per_method_runs(summary, methods, name), 
             data_hash=digest_files([model_path(p["models"], k) for k in networks_of(methods)]),
             artifacts=[out / "trials.csv", plots / f"{name}_success.png", plots / f"{name}_success.csv", *videos])
     for method, r in summary.get("success", {}).items():

@@ -69,21 +69,11 @@ def main() -> None:
     tasks = table.astype(object).where(table.notna(), None).to_dict("records")  # JSON: no NaN
     metrics = {"prediction": prediction, "prediction_tasks": tasks, "perturbations": perturbation,
                "failure_traces": {"failed_trials": len(failed), "with_skipped_states": sum(bool(t["skipped"]) for t in traced)}}
-    scalars = {"failed_trials_traced": len(failed)}
-    for m, r in prediction["methods"].items():
-        scalars.update({f"prediction_{m}_correct": r["correct"], f"prediction_{m}_accuracy": r["accuracy"],
-                        f"prediction_{m}_paper_criteria_correct": r["paper_criteria"]["correct"],
-                        f"prediction_{m}_predictions": r["predictions"],
-                        f"prediction_{m}_criterion_4_tolerance_frames": prediction["criterion_4"][m]["tolerance_frames"]})
-    for case, r in perturbation.items():
-        if case != "baseline":
-            scalars.update({f"perturbation_{case}_state_changed_frac": r["state_changed_frac"],
-                            f"perturbation_{case}_phase_changed_frac": r["phase_changed_frac"]})
     # The pictures and tables; not the recorded demonstrations.
     artifacts = [(f, str(Path("explain") / f.parent.relative_to(out))) for f in sorted(out.rglob("*"))
                  if f.suffix in (".png", ".csv", ".json") and "dataset" not in f.parts and "episodes" not in f.parts]
     models = [model_path(p["models"], k) for k in ("phase", "state", "action")]
-    publish("explain", cfg, metrics, scalars=scalars, artifacts=artifacts, metrics_artifact="explain_metrics.json",
+    publish("explain", cfg, metrics, artifacts=artifacts, metrics_artifact="explain_metrics.json",
             headline=HEADLINE,
             data_hash=digest_files([*models, bundle / "manifest.json"]), json_default=float)
     for m, r in prediction["methods"].items():

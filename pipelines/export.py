@@ -102,7 +102,7 @@ def main() -> None:
     same = {f: bundle.manifest["files"][f] == h for f, h in online.get("bundle_files_sha256", {}).items()}
     report = {"bundle": str(out), "files": {f: (out / f).stat().st_size for f in bundle.manifest["files"]},
               "lambda": bundle.manifest["lambda"], "matches_evaluated_bundle": all(same.values()) if same else None}
-    publish("export", cfg, report, headline=HEADLINE, scalars={}, metrics_artifact="export.json",
+    publish("export", cfg, report, headline=HEADLINE, logged=(), metrics_artifact="export.json",
             data_hash=digest_files([model_path(p["models"], k) for k in networks_of(methods)]),
             inside=register(report, bundle, str(dep.registered_model)))
     print(json.dumps(report, indent=2))

@@ -25,7 +25,6 @@ def main() -> None:
     out = Path(v.out_dir)
     publish(stage, cfg, result.metrics,
             data_hash=digest_files([out / "index.parquet", out / "episodes.json", out / "frames.npy"]),
-            scalars={k: v for k, v in result.metrics.items() if isinstance(v, (int, float))},
             artifacts=[out / "report.md", out / "quarantine.json"])
     print(json.dumps(result.metrics, indent=2))
 

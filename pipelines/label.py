@@ -34,13 +34,7 @@ def main() -> None:
     used.groupby(["split", "state"]).size().rename("frames").reset_index().to_csv(plots / "state_counts.csv", index=False)
     plot_label_timelines(dataset, result.labels, result.episodes, plots / "label_timelines.png")
     out = Path(p.out_dir)
-    flat = {"episodes": metrics["episodes"], **{f"episodes_{k}": v for k, v in metrics["episodes_by_split"].items()},
-            **{f"frames_{k}": v for k, v in metrics["frames_by_split"].items()},
-            **{f"rejected_{k.replace(' ', '_')}": v for k, v in metrics["rejected_by_reason"].items()},
-            **{f"phase_{k}_frames": v for k, v in metrics["phase_counts"].items()},
-            **{f"state_{k}_frames": v for k, v in metrics["state_counts"].items()},
-            **{f"ingest_{k}": v for k, v in ingest_metrics.items() if isinstance(v, (int, float))}}
-    publish("label", cfg, metrics, headline=HEADLINE, scalars=flat,
+    publish("label", cfg, metrics, headline=HEADLINE,
             data_hash=digest_files([dataset / "index.parquet", dataset / "episodes.json", dataset / "frames.npy"]),
             artifacts=[out / "episodes.csv", out / "deploy_stats.json", plots / "label_timelines.png",
                        dataset / "report.md", dataset / "quarantine.json",

@@ -31,10 +31,10 @@ def main() -> None:
     def log_grid(run):  # one step per grid point: MLflow draws the curves against lambda
         for i, lam in enumerate(grid):
             row = result["grid"][f"{lam:g}"]
-            mlflow.log_metrics({f"grid_{k}": v for k, v in row.items() if v == v}, step=i)
+            mlflow.log_metrics({f"tune_lambda.grid.{k}": v for k, v in row.items() if v == v}, step=i)  # a curve over the grid
 
     publish("tune_lambda", cfg, result, headline=HEADLINE, inside=log_grid,
-            scalars={"lambda": result["lambda"], "per_scene_accuracy_gain": result["per_scene_accuracy_gain"]},
+            logged=("lambda", "per_scene_accuracy_gain"),
             data_hash=digest_files([p["labels"] / "labels.parquet", *(model_path(p["models"], k) for k in ("phase", "state"))]),
             artifacts=[plots / "lambda_traces.png", plots / "lambda_grid.csv"])
     print(f"lambda = {result['lambda']:g} (per-scene choice gains {100 * result['per_scene_accuracy_gain']:.2f} pp)")

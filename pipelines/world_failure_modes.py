@@ -20,10 +20,7 @@ def main() -> None:
     out.parent.mkdir(exist_ok=True)
     bookings = failure_mode_sheet(out, tuple(int(v) for v in cfg.world.resolution), int(cfg.seed),
                                   PhysicsConfig(**to_dict(cfg.world.physics)))
-    scalars = {f"{name}_spilled_{cause}_ml": v for name, b in bookings.items()
-               for cause, v in b["spilled_by_cause_ml"].items()}
-    scalars.update({f"{name}_contact_steps": b["contact_steps"] for name, b in bookings.items()})
-    publish("world_failure_modes", cfg, bookings, headline=HEADLINE, scalars=scalars, artifacts=[out])
+    publish("world_failure_modes", cfg, bookings, headline=HEADLINE, artifacts=[out])
     for name, b in bookings.items():
         print(f"{name:9s} scene {b['scene']:2d}: {b['spilled_by_cause_ml']}, contact steps {b['contact_steps']}")
 

@@ -72,7 +72,7 @@ def test_an_unreachable_tracking_server_fails_the_stage_clearly_after_writing_it
     with pytest.raises(TrackingError, match=r"http://127.0.0.1:9.*metrics/ingest.json is written"):
         publish("ingest", smoke_cfg, {"episodes": 3})
     assert time.monotonic() - t0 < 60, "it hung"
-    assert json.loads((tmp_path / "metrics" / "ingest.json").read_text()) == {"episodes": 3}
+    assert json.loads((tmp_path / "metrics" / "ingest.json").read_text()) == {"ingest": {"episodes": 3}}
 
 
 def test_a_disk_that_fills_while_frames_are_written_leaves_no_dataset_that_looks_complete(recorded, tmp_path,
@@ -111,7 +111,7 @@ def test_a_locked_tracking_store_fails_the_stage_in_bounded_time_after_writing_i
     finally:
         lock.close()
     assert time.monotonic() - t0 < 90, "it hung"
-    assert json.loads((tmp_path / "metrics" / "ingest.json").read_text()) == {"episodes": 2}
+    assert json.loads((tmp_path / "metrics" / "ingest.json").read_text()) == {"ingest": {"episodes": 2}}
 
 
 def dies_on_the_second_episode(args):

@@ -12,6 +12,7 @@ from conftest import ROOT
 from omegaconf import OmegaConf
 
 from ehil.config import compose
+from ehil.tracking import read_metrics
 
 # The product's stages as MLflow names them (DVC names a round aggregate_fill@2, train_fill_dagger@2).
 STAGES = ("episodes", "ingest", "ingest_target_view", "label", "train_phase", "train_state",
@@ -19,6 +20,7 @@ STAGES = ("episodes", "ingest", "ingest_target_view", "label", "train_phase", "t
           "train_fill_dagger", "aggregate_fill2", "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3",
           "evaluate_online", "export", "explain")
 RESEARCH = ("world_failure_modes", "ablation", "diagnose")  # the laboratory's pipeline, research/dvc.yaml
+METHOD_DOCUMENTS = ("success", "adaptability", "manipulability", "robustness")  # evaluate_online's figures per method
 
 
 def dvc_name(stage: str) -> str:
@@ -59,7 +61,7 @@ def test_repro_produces_the_labelled_dataset(repro):
     assert (proj / "data/labelled/labels.parquet").is_file()
     assert (proj / "data/dataset/frames.npy").is_file()
     assert (proj / "plots/label_timelines.png").is_file()
-    metrics = yaml.safe_load((proj / "metrics/label.json").read_text())
+    metrics = read_metrics("label", proj)
     # Smoke pours take half the time: about half of the 12 seen-scene pours overflow (late stops) and
     # the label stage keeps them out; at least min_good_episodes (4) remain for training.
     assert metrics["episodes"] == 14 and metrics["episodes_by_split"]["train"] >= 4
@@ -67,7 +69,7 @@ def test_repro_produces_the_labelled_dataset(repro):
     assert "up to date" in status.stdout, status.stdout
     dag = run(*dvc, "dag").stdout
     assert all(dvc_name(stage) in dag for stage in STAGES)
-    offline = yaml.safe_load((proj / "metrics/offline.json").read_text())
+    offline = read_metrics("offline", proj)
     assert {"hierarchy1_accuracy", "hierarchy2_accuracy", "hierarchy3_mse", "bc_mse",
             "hierarchy2_target_view_accuracy"} <= set(offline["table3"]["test"])
     # test accuracy over every test frame, train accuracy over the frames trained on (smoke: every 4th)
@@ -145,7 +147,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     # the round of aggregation: ehil_fill_stop's rollouts on the smoke profile's scene 18, and the network trained on them
     rollouts = pd.read_parquet(proj / "data/fill_rollouts/index.parquet")
     assert set(rollouts.scene) == {18} and rollouts.trial_id.nunique() == 1 and rollouts.fill.max() > 0
-    agg = yaml.safe_load((proj / "metrics/aggregate_fill.json").read_text())
+    agg = read_metrics("aggregate_fill", proj)
     assert agg["frames"] == len(rollouts) and agg["rollouts"]["trials"] == 1
     from ehil.models import io
 
@@ -156,7 +158,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     round2 = pd.read_parquet(proj / "data/fill_rollouts2/index.parquet")
     assert set(round2.scene) == {18} and set(round2.trial_id.str.split("_").str[1]) == {"round2"}
     assert not set(round2.seed) & set(rollouts.seed)
-    agg2 = yaml.safe_load((proj / "metrics/aggregate_fill2.json").read_text())
+    agg2 = read_metrics("aggregate_fill2", proj)
     assert agg2["frames"] == len(round2) and agg2["rollouts"]["trials"] == 1
     doc = io.load(proj / "models/fill_dagger2/model.pt")[1]
     assert doc["initialised_from"] == "fill_dagger" and doc["aggregated"]["rounds"] == 2
@@ -169,7 +171,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert doc3["initialised_from"] == "fill_dagger2" and doc3["aggregated"]["rounds"] == 3
     assert doc3["aggregated"]["frames"] == len(rollouts) + len(round2) + len(round3)
     assert "fill_dagger3.onnx" in bundle.manifest["files"]
-    assert yaml.safe_load((proj / "metrics/export.json").read_text())["matches_evaluated_bundle"] is True
+    assert read_metrics("export", proj)["matches_evaluated_bundle"] is True
 
 
 def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_trials(repro):
@@ -186,7 +188,7 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     assert ran == {f"research/dvc.yaml:{s}" for s in RESEARCH}, ran  # the product's stages were up to date
     assert (proj / "plots/world_failure_modes.png").is_file()
     # the ablation: every method on the product's success trials, and the paper's EHIL against lambda
-    ablation = json.loads((proj / "breakdowns/ablation.json").read_text())["ablation"]  # its own names
+    ablation = json.loads((proj / "breakdowns/ablation.json").read_text())
     online_doc = json.loads((proj / "breakdowns/online.json").read_text())
     assert len(ablation["success"]) == 14 and ablation["lambda_ablation"]["0.3"]["trials"] == 1
     for m in online_doc["success"]:  # the product's methods: the same trials, the same outcomes
@@ -282,31 +284,44 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     assert {"online.success.ehil.overall.rate", "offline.table3.test.hierarchy2_accuracy", "explain.prediction.methods.ehil.correct",
             "train_state.val_acc"} <= set(parent.data.metrics)
     assert not [k for k in parent.data.metrics if ".per_scene." in k]  # breakdowns stay on the stage's run
+    # One figure, one name: each figure `dvc metrics show` lists is on the pipeline's run by that name and value.
+    import math
+
+    lab = {"ablation", "diagnose", "world_failure_modes"}
+    in_dvc = {k: float(v) for f in sorted((proj / "metrics").glob("*.json")) if f.stem not in lab
+              for k, v in _leaves(json.loads(f.read_text())) if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    assert len(in_dvc) > 50 and "online.success.ehil.overall.rate" in in_dvc
+    differ = {k: (v, parent.data.metrics.get(k)) for k, v in in_dvc.items()
+              if k not in parent.data.metrics or not (math.isclose(v, parent.data.metrics[k], rel_tol=1e-12)
+                                                      or math.isnan(v) and math.isnan(parent.data.metrics[k]))}
+    assert not differ, list(differ.items())[:5]
     # A stage's run lasts as long as its process: evaluate_online's closed loop is not 0.2 s.
     online_run = runs["evaluate_online"].info
     assert online_run.end_time - online_run.start_time > 5000
     # The experiment opens in the UI's model-training view, not the GenAI one.
     assert exp.tags["mlflow.experimentKind"] == "custom_model_development"
     train = runs["train_state"]
-    assert {"train_loss", "val_loss", "train_acc", "val_acc"} <= set(train.data.metrics)
+    assert {"train_loss", "val_loss", "train_acc", "val_acc"} <= set(train.data.metrics)  # the epochs' curves
+    assert train.data.metrics["train_state.val_acc"] == read_metrics("train_state", proj)["val_acc"]  # the stage's figure
     assert len(client.get_metric_history(train.info.run_id, "val_loss")) == 1  # one per epoch (smoke: 1 epoch)
     assert {"model", "checkpoint", "training_curves.png", "config.yaml"} <= {a.path for a in client.list_artifacts(train.info.run_id)}
     label = runs["label"]
     assert label.data.params["data.label.n_states"] == "8" and label.data.params["profile"] == "smoke"
-    assert label.data.metrics["episodes"] == 14 and "phase_2_frames" in label.data.metrics
+    assert label.data.metrics["label.episodes"] == 14 and "label.phase_counts.2" in label.data.metrics
     assert len(label.data.tags["data.hash"]) == 32 and "git.commit" in label.data.tags
     artifacts = {a.path for a in client.list_artifacts(label.info.run_id)}
     assert {"config.yaml", "episodes.csv", "deploy_stats.json", "demonstrators.json", "label_timelines.png",
             "report.md"} <= artifacts
     online = runs["evaluate_online"]
-    assert "success.ehil.overall.rate" in online.data.metrics and "success.bc.unseen.trials" in online.data.metrics
-    # one child run per method, its figures named as a sweep job's: they chart side by side
+    assert "online.success.ehil.overall.rate" in online.data.metrics and "online.success.bc.unseen.trials" in online.data.metrics
+    # one child run per method, its figures named as DVC, the stage's run and a sweep job name them
     per_method = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{online.info.run_id}'")
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
     assert sorted(r.data.tags["method"] for r in per_method) == sorted(methods) and len(methods) == 3
     for r in per_method:
         m = r.data.tags["method"]
-        assert r.data.metrics["success.overall.rate"] == online.data.metrics[f"success.{m}.overall.rate"]
+        mine = {k: v for k, v in online.data.metrics.items() if f".{m}." in k and k.split(".")[1] in METHOD_DOCUMENTS}
+        assert mine and {k: r.data.metrics.get(k) for k in mine} == mine, m
     variant = next(r for r in per_method if r.data.tags["method"] == "ehil_fill_ends_pour")
     assert variant.data.params["method.rules.reckoned_stop.frames"] == "25"  # how the variant differs, in the compare view
     assert variant.data.params["method.rules.slowing_onset.omega"] == "-0.0515"
@@ -329,7 +344,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     import numpy as np
 
     assert state.predict({"x": np.zeros((2, 3, 48, 64), np.float32)})["p_state"].shape == (2, 10)
-    assert runs["episodes"].data.metrics["teleop_success_rate_seen"] >= 0.5
+    assert runs["episodes"].data.metrics["episodes.teleop_success_rate_seen"] >= 0.5
 
 
 def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
@@ -348,13 +363,23 @@ def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
     assert sorted(r.data.tags["method"] for r in jobs) == ["bc", "ehil"]
     ehil = next(r for r in jobs if r.data.tags["method"] == "ehil")
     # named as the pipeline names them, with the pipeline's artefacts, and no per-job paths as params
-    assert "test_hierarchy2_accuracy" in ehil.data.metrics and "success.overall.rate" in ehil.data.metrics
+    assert "offline.table3.test.hierarchy2_accuracy" in ehil.data.metrics and "online.success.ehil.overall.rate" in ehil.data.metrics
     bc = next(r for r in jobs if r.data.tags["method"] == "bc")
-    assert "success.seen.rate" in bc.data.metrics and "success.per_scene.18.rate" in bc.data.metrics
+    assert "online.success.bc.seen.rate" in bc.data.metrics and "online.success.bc.per_scene.18.rate" in bc.data.metrics
     # Table IV's suite for the method with a logical graph alone: each case and all of them
-    assert {"adaptability.C2.rate", "adaptability.C5.rate"} <= set(ehil.data.metrics)
-    assert ehil.data.metrics["adaptability.overall.trials"] == 2
-    assert not any(k.startswith("adaptability.") for k in bc.data.metrics)
+    assert {"online.adaptability.ehil.C2.rate", "online.adaptability.ehil.C5.rate"} <= set(ehil.data.metrics)
+    assert ehil.data.metrics["online.adaptability.ehil.overall.trials"] == 2
+    assert not any(k.startswith("online.adaptability.") for k in bc.data.metrics)
+    # one figure, one name: what `dvc metrics show` names online.success.ehil.seen.trials is that in a job
+    in_dvc = dict(_leaves({"online": read_metrics("online", proj)}))
+    assert "online.success.ehil.seen.trials" in in_dvc and "online.success.ehil.seen.trials" in ehil.data.metrics
+    assert {k for k in ehil.data.metrics if k.startswith("online.success.ehil.")} >= {
+        k for k in in_dvc if k.startswith("online.success.ehil.")}
+    # each job's run lasts as long as the job: they follow one another inside the sweep's run
+    sweep = sweeps[0].info
+    first, second = sorted((r.info for r in jobs), key=lambda i: i.start_time)
+    assert sweep.start_time <= first.start_time and first.end_time <= second.start_time
+    assert second.end_time <= sweep.end_time
     for job in (ehil, bc):
         assert {"trials.csv", "metrics.json", "config.yaml"} <= {a.path for a in client.list_artifacts(job.info.run_id)}
         job_dir = proj / job.data.tags["ehil.job_dir"]  # every decision of its trials, for reading its failures
@@ -362,7 +387,7 @@ def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
         assert set(pd.read_parquet(job_dir / "traces.parquet", columns=["trial_id"]).trial_id) == trial_ids
     assert ehil.data.params["train.out_dir"] == bc.data.params["train.out_dir"] == "models"
     assert ehil.data.tags["ehil.job_dir"].startswith("multirun/") and ehil.data.tags["ehil.job_dir"] != bc.data.tags["ehil.job_dir"]
-    assert ehil.data.metrics["lambda"] in (0.0, 0.2, 0.4)  # the job tunes lambda for its networks, as the pipeline does
+    assert ehil.data.metrics["tune_lambda.lambda"] in (0.0, 0.2, 0.4)  # the job tunes lambda for its networks, as the pipeline does
     hierarchies = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{ehil.info.run_id}'")
     assert sorted(r.info.run_name for r in hierarchies) == ["train_action", "train_phase", "train_state"]
 
@@ -380,12 +405,12 @@ def test_a_sweep_job_of_ehil_fill_dagger_runs_its_round_of_aggregation(repro):
     client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
     exp = client.get_experiment_by_name("ehil")
     job = client.search_runs([exp.experiment_id], "tags.method = 'ehil_fill_dagger' and tags.`ehil.kind` = 'experiment'")
-    assert len(job) == 1 and "success.overall.rate" in job[0].data.metrics
+    assert len(job) == 1 and "online.success.ehil_fill_dagger.overall.rate" in job[0].data.metrics
     steps = {r.info.run_name: r for r in client.search_runs(
         [exp.experiment_id], f"tags.`mlflow.parentRunId` = '{job[0].info.run_id}'")}
     assert set(steps) == {"train_phase", "train_state", "train_action", "train_state_target", "train_fill",
                           "aggregate_fill", "train_fill_dagger"}
-    assert steps["aggregate_fill"].data.metrics["frames"] > 0
+    assert steps["aggregate_fill"].data.metrics["aggregate_fill.frames"] > 0
     job_dir = proj / "outputs/fill_dagger_job"
     assert (job_dir / "fill_rollouts/index.parquet").is_file() and (job_dir / "models/fill_dagger/model.pt").is_file()
     assert (proj / "data/fill_rollouts/index.parquet").stat().st_mtime_ns == pipelines_rollouts  # the pipeline's, untouched
@@ -432,7 +457,7 @@ def test_git_versions_the_metrics_so_dvc_compares_revisions(repro):
     assert shown.returncode == 0, shown.stderr
     commit = [r for r in json.loads(shown.stdout) if r["rev"] != "workspace"]
     assert len(commit) == 1, shown.stdout[:2000]
-    online = commit[0]["data"]["metrics"]["metrics/online.json"]["data"]
+    online = commit[0]["data"]["metrics"]["metrics/online.json"]["data"]["online"]
     assert online["success"]["ehil"]["overall"]["trials"] == 2  # the committed revision's own figures
     assert "breakdowns/online.json" in tracked
 
@@ -447,24 +472,24 @@ def test_metrics_hold_the_headline_and_breakdowns_the_rest(repro):
     every = {f"{f}:{k}": v for f, d in json.loads(shown.stdout)[""]["data"].items() for k, v in _leaves(d["data"])}
     lab = {"metrics/ablation.json", "metrics/diagnose.json", "metrics/world_failure_modes.json"}  # research/dvc.yaml's
     flat = {k: v for k, v in every.items() if k.split(":")[0] not in lab}
-    methods = len(json.loads((proj / "metrics/online.json").read_text())["success"])
+    methods = len(read_metrics("online", proj)["success"])
     # The product's headline is about 146 columns whatever the bundle (Table III of every trained network, each
     # training's figures) and 16 per method (3 methods: 194); every leaf, ~1,500.
     assert len(flat) < 160 + 20 * methods, f"{len(flat)} metrics columns for {methods} methods"
-    ablated = len(json.loads((proj / "metrics/ablation.json").read_text())["ablation"]["success"])
+    ablated = len(read_metrics("ablation", proj)["success"])
     assert ablated == 14 and len(every) - len(flat) < 40 + 2 * ablated  # the laboratory's few per method
     breakdowns = {"per_scene", "per_scene_test", "per_scene_lambda", "ehil_per_scene", "ehil_per_shape", "grid",
                   "perturbations", "bundle_files_sha256", "files", "failures", "spilled_by_cause_ml"}
     assert not [k for k in flat if breakdowns & set(k.replace(":", ".").split("."))]
-    online = json.loads((proj / "metrics/online.json").read_text())
+    online = read_metrics("online", proj)
     assert online["success"]["ehil"]["seen"] == {"rate": json.loads((proj / "breakdowns/online.json").read_text())[
         "success"]["ehil"]["seen"]["rate"]}
     assert set(online["adaptability"]["ehil"]["C2"]) == {"rate"}
     full = json.loads((proj / "breakdowns/online.json").read_text())
     assert "per_scene" in full["success"]["ehil"] and "bundle_files_sha256" in full
-    keep = run(*dvc, "exp", "show", "--drop", ".*", "--keep", "success.ehil.overall.rate", "--csv")
+    keep = run(*dvc, "exp", "show", "--drop", ".*", "--keep", "online.success.ehil.overall.rate", "--csv")
     assert keep.returncode == 0, keep.stderr
-    assert "success.ehil.overall.rate" in keep.stdout
+    assert "online.success.ehil.overall.rate" in keep.stdout
 
 
 def _leaves(d, prefix=""):

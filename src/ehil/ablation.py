@@ -51,16 +51,16 @@ def closed_loop(cfg: DictConfig, method, p: dict, out_dir: Path) -> dict:
     return summary
 
 
-def aggregate(cfg: DictConfig, p: dict, network: str) -> None:
-    """A round of aggregation (stage aggregate_fill or aggregate_fill2) inside a job, with the lambda
+def aggregate(cfg: DictConfig, p: dict, stage: str, network: str) -> None:
+    """A round of aggregation (stage aggregate_fill, aggregate_fill2, ...) inside a job, with the lambda
     tuned for the job's networks (tune_lambda reads F1 and F2 alone, which are trained by then)."""
     tune_and_write(cfg, p["models"])
     _, _, summary = aggregate_round(cfg, p["models"], p["labels"], network, progress=False)
-    mlflow.log_metrics(numbers(summary))
+    mlflow.log_metrics(numbers(summary, stage)  # as the stage names them)
 
 
 # A method's training steps that are not trainings: the rounds of aggregation.
-STEPS = {stage: functools.partial(aggregate, network=network) for stage, network in ROUNDS.items()}
+STEPS = {stage: functools.partial(aggregate, stage=stage, network=network) for stage, network in ROUNDS.items()}
 
 
 def job_rounds(cfg: DictConfig, out_dir: Path) -> dict:
@@ -75,9 +75,9 @@ def job_rounds(cfg: DictConfig, out_dir: Path) -> dict:
 
 
 def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
-    """The job's figures are named as the pipeline names them (``test_hierarchy2_accuracy`` as
-    evaluate_offline's, ``lambda``, ``success.seen.rate`` as evaluate_online's run of each
-    method), so a sweep's runs and a `dvc repro`'s compare in one table and one chart. Its
+    """The job's figures are named as the pipeline names them, in DVC and in MLflow
+    (``offline.table3.test.hierarchy2_accuracy``, ``tune_lambda.lambda``,
+    ``online.success.<method>.seen.rate``), so a sweep's runs and a `dvc repro`'s compare in one table. Its
     params are the composed config and the method's own (``Method.params``); the job's own
     folders (models, checkpoints, under Hydra's job directory) are the tag ``ehil.job_dir``, not
     params, so the compare view lists what differs between methods and seeds, not where each
@@ -88,7 +88,8 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
                                           "checkpoints_dir": str(out_dir / "checkpoints"), **job_rounds(cfg, out_dir)}})
     p = paths(cfg)
     read = data_hash(cfg)
-    with stage_run(f"experiment {method.name} seed={cfg.seed}", logged, read) as run:
+    # the job's run starts when the job does: a sweep's jobs run one after another in one process
+    with stage_run(f"experiment {method.name} seed={cfg.seed}", logged, read, from_process_start=False) as run:
         job_dir = out_dir.resolve()
         job_dir = job_dir.relative_to(Path.cwd().resolve()) if job_dir.is_relative_to(Path.cwd().resolve()) else job_dir
         mlflow.set_tags({"method": method.name, "seed": str(cfg.seed), "ehil.kind": "experiment",
@@ -103,15 +104,14 @@ def run_experiment(cfg: DictConfig, out_dir: Path) -> dict:
                 mlflow.log_artifact(str(path), "model")
         metrics = evaluate_offline(p["dataset"], p["labels"], p["models"], out_dir / "plots", methods=(method.name,),
                                    train_stride=int(cfg.train.frame_stride), views=view_datasets(cfg, (method.name,)))
-        flat = {f"{split}_{k}": v for split, row in metrics["table3"].items() for k, v in row.items()}
-        mlflow.log_metrics(flat)
+        mlflow.log_metrics(numbers({"table3": metrics["table3"]}, "offline"))
         for png in sorted((out_dir / "plots").glob("*.png")):
             mlflow.log_artifact(str(png))
         if method.uses_lambda:  # the same rule as the pipeline: lambda tuned for these networks
             metrics["lambda"] = tune_and_write(cfg, p["models"])[0]["lambda"]
-            mlflow.log_metric("lambda", metrics["lambda"])
+            mlflow.log_metrics(numbers({"lambda": metrics["lambda"]}, "tune_lambda"))
         metrics["online"] = closed_loop(cfg, method, p, out_dir)
-        mlflow.log_metrics(numbers(method_figures(metrics["online"], method.name)))  # as evaluate_online's method runs
+        mlflow.log_metrics(numbers(method_figures(metrics["online"], method.name), "online"))  # as evaluate_online's
         mlflow.log_artifact(str(out_dir / "trials.csv"))
         (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         mlflow.log_artifact(str(out_dir / "metrics.json"))

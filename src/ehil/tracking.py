@@ -3,12 +3,16 @@ server through ``MLFLOW_TRACKING_URI``."""
 
 from __future__ import annotations
 
+import contextlib
+import fnmatch
 import hashlib
 import json
 import os
 import re
 import socket
 import subprocess
+import sys
+import urllib.parse
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -96,8 +100,8 @@ BREAKDOWNS = Path("breakdowns")
 
 def select(doc: dict, patterns) -> dict:
     """The part of a nested metrics document that the dotted ``patterns`` name, nested as in
-    ``doc``; ``*`` stands for any one key (``success.*.overall.rate``). A pattern may name a
-    leaf or a whole sub-document."""
+    ``doc``; each part is a key or a shell pattern of keys (``success.*.overall.rate``,
+    ``*_adjacent_fraction``). A pattern may name a leaf or a whole sub-document."""
     out: dict = {}
     for pattern in patterns:
         _select(doc, pattern.split("."), out)
@@ -108,7 +112,7 @@ def _select(doc, parts, out: dict) -> None:
     if not isinstance(doc, dict):
         return
     head, rest = parts[0], parts[1:]
-    for key in (doc if head == "*" else [head] if head in doc else []):
+    for key in [k for k in doc if fnmatch.fnmatchcase(str(k), head)]:
         value = doc[key]
         if not rest:
             out[key] = value
@@ -120,10 +124,12 @@ def _select(doc, parts, out: dict) -> None:
 
 
 def write_metrics(stage: str, metrics: dict, json_default=None, headline=None) -> Path:
-    """``metrics/<stage>.json``, the stage's DVC metrics file. With ``headline`` (dotted patterns,
-    see ``select``) it holds only those figures, which is what ``dvc metrics show`` and ``dvc exp
-    show`` list, and the whole document goes to ``breakdowns/<stage>.json`` (per scene, per case,
-    sizes, checksums: a cache: false output that git versions beside it)."""
+    """``metrics/<stage>.json``, the stage's DVC metrics file: ``{"<stage>": figures}``, so that
+    a figure's name in `dvc metrics show` and `dvc exp show` is ``<stage>.<key>``
+    (``online.success.ehil.overall.rate``), the name it has in every MLflow run (``numbers``).
+    With ``headline`` (dotted patterns, see ``select``) it holds only those figures, and the whole
+    document goes to ``breakdowns/<stage>.json`` (per scene, per case, sizes, checksums: a
+    cache: false output that git versions beside it; a figure there is ``<stage>.<its key>``)."""
     path = Path("metrics") / f"{stage}.json"
     path.parent.mkdir(exist_ok=True)
     doc = json.loads(json.dumps(metrics, default=json_default))
@@ -131,26 +137,38 @@ def write_metrics(stage: str, metrics: dict, json_default=None, headline=None) -
         BREAKDOWNS.mkdir(exist_ok=True)
         (BREAKDOWNS / f"{stage}.json").write_text(json.dumps(doc, indent=2) + "\n")
         doc = select(doc, headline)
-    path.write_text(json.dumps(doc, indent=2) + "\n")
+    path.write_text(json.dumps({stage: doc}, indent=2) + "\n")
     return path
 
 
-def numbers(metrics: dict) -> dict:
-    """Every number in a nested metrics dict, flattened to MLflow metric names (a.b.c)."""
-    flat = flatten(metrics)
+def read_metrics(stage: str, root: Path = Path(".")) -> dict:
+    """The figures of ``metrics/<stage>.json`` (what ``write_metrics`` wrote), without the stage's key."""
+    path = Path(root) / "metrics" / f"{stage}.json"
+    doc = json.loads(path.read_text())
+    if not isinstance(doc, dict) or stage not in doc:
+        raise ValueError(f"{path}: no field {stage!r}; the file was written by another version: rerun its stage")
+    return doc[stage]
+
+
+def numbers(metrics: dict, document: str | None = None) -> dict:
+    """Every number in a nested metrics dict, flattened to MLflow metric names (a.b.c), under
+    ``document`` where given: ``numbers(doc, "online")`` names ``online.success.ehil.overall.rate``,
+    as `dvc metrics show` names it. One figure, one name, in DVC and in every MLflow run."""
+    flat = flatten({document: metrics} if document else metrics)
     return {re.sub(r"[^\w./ -]", "_", k): float(v) for k, v in flat.items()
             if isinstance(v, (int, float)) and not isinstance(v, bool)}
 
 
 def publish(stage: str, cfg, metrics: dict, *, metrics_name: str | None = None, data_hash: str | None = None,
-            scalars: dict | None = None, artifacts=(), metrics_artifact: str | None = None, inside=None,
+            logged=None, artifacts=(), metrics_artifact: str | None = None, inside=None,
             json_default=None, headline=None) -> str:
     """The end of every stage that is not a training: ``metrics/<metrics_name>.json`` (default:
     the stage's name; only the ``headline`` figures where given, the whole document then in
     ``breakdowns/``) first (it is the stage's result, kept whatever happens to the tracking
-    server), then the stage's MLflow run with the config, ``scalars`` (default: every number of
-    ``metrics``), ``artifacts`` (paths, or (path, folder) pairs) and the whole metrics as a JSON
-    artefact. The headline figures also go to the pipeline's parent run. ``inside(run)`` does
+    server), then the stage's MLflow run with the config, the figures ``logged`` names (dotted
+    patterns, see ``select``; default: every number of ``metrics``), each named
+    ``<metrics_name>.<key>`` as in DVC, ``artifacts`` (paths, or (path, folder) pairs) and the
+    whole metrics as a JSON artefact. The headline figures also go to the pipeline's parent run. ``inside(run)`` does
     more in the run (it may add to ``metrics``, which is then written again). Returns the run's id."""
     import mlflow
 
@@ -161,12 +179,12 @@ def publish(stage: str, cfg, metrics: dict, *, metrics_name: str | None = None, 
             if inside is not None:
                 inside(run)
                 path = write_metrics(name, metrics, json_default, headline)
-            mlflow.log_metrics(numbers(metrics) if scalars is None else scalars)
+            mlflow.log_metrics(numbers(metrics if logged is None else select(metrics, logged), name))
             for a in artifacts:
                 file, folder = (a, None) if isinstance(a, (str, Path)) else a
                 mlflow.log_artifact(str(file), folder)
             mlflow.log_dict(json.loads(json.dumps(metrics, default=json_default)), metrics_artifact or f"{name}.json")
-            log_to_parent(name, numbers(json.loads(path.read_text())))
+            log_to_parent(numbers(json.loads(path.read_text())))
     except Exception as e:  # noqa: BLE001 - the stage's results are kept; say so
         what = str(e) if isinstance(e, TrackingError) else f"stage {stage}: MLflow: {_said(e)}"
         raise TrackingError(f"{what}; the stage's outputs are kept and {path} is written: rerun the stage "
@@ -174,8 +192,8 @@ def publish(stage: str, cfg, metrics: dict, *, metrics_name: str | None = None, 
     return run.info.run_id
 
 
-def log_to_parent(prefix: str, figures: dict) -> None:
-    """The active stage run's headline figures, on its parent run too (``<prefix>.<name>``): a
+def log_to_parent(figures: dict) -> None:
+    """The active stage run's headline figures, on its parent run too, by the same names: a
     `dvc repro` run in the MLflow UI then shows the pipeline's results, and runs of two pipelines
     compare in one table."""
     import mlflow
@@ -186,7 +204,7 @@ def log_to_parent(prefix: str, figures: dict) -> None:
     if not parent or not figures:
         return
     ts = _now_ms()
-    batch = [Metric(f"{prefix}.{k}", v, ts, 0) for k, v in figures.items()]
+    batch = [Metric(k, v, ts, 0) for k, v in figures.items()]
     client = mlflow.MlflowClient()
     for i in range(0, len(batch), 1000):  # MLflow takes at most 1000 metrics a call
         client.log_batch(parent, metrics=batch[i:i + 1000])
@@ -212,6 +230,44 @@ def _process_start_ms(proc=None) -> int | None:
 EXPERIMENT_KIND = {"mlflow.experimentKind": "custom_model_development"}  # the UI's model-training view
 
 
+ARTIFACTS = "mlartifacts"  # the default store's artefacts, beside mlflow.db
+
+
+def relocate_store(root: Path | None = None) -> list[str]:
+    """Point the default store (``<root>/mlflow.db``) at its own checkout's artefacts. MLflow writes
+    absolute artefact locations into the store; a copied or moved checkout would read (and write)
+    the old checkout's ``mlartifacts/``. An earlier checkout is one whose ``mlartifacts/`` an
+    experiment names; every location under it is rewritten to this checkout (experiments, runs,
+    logged models, the registry's versions). Returns the earlier roots it moved from; nothing to do returns []. Runs before
+    every stage's run; ``python -m ehil.tracking relocate`` runs it by hand (before ``mlflow ui``)."""
+    import sqlite3
+
+    root = Path(root or repo_root()).resolve()
+    db = root / "mlflow.db"
+    if tracking_uri(root) != f"sqlite:///{db}" or not db.is_file():
+        return []  # a server, or a store of the user's choosing: its locations are its own
+    here = root / ARTIFACTS
+    with contextlib.closing(sqlite3.connect(db, timeout=30)) as con:
+        try:
+            found = [r[0] for r in con.execute("SELECT DISTINCT artifact_location FROM experiments")]
+        except sqlite3.DatabaseError:
+            return []  # not a store yet (or not MLflow's): MLflow says what is wrong when it opens it
+        earlier = sorted({Path(urllib.parse.unquote(urllib.parse.urlparse(a).path)).parent for a in found
+                          if a and a.startswith("file://") and a.rstrip("/").endswith("/" + ARTIFACTS)} - {root})
+        if not earlier:
+            return []
+        tables = [r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
+        with con:
+            for old in earlier:  # the old checkout's paths, as URIs and as plain paths (MLflow's Default's mlruns/)
+                for a, b in ((old.as_uri() + "/", root.as_uri() + "/"), (f"{old}/", f"{root}/")):
+                    for table in tables:
+                        for col in [c[1] for c in con.execute(f'PRAGMA table_info("{table}")')
+                                    if any(t in str(c[2]).upper() for t in ("CHAR", "TEXT", "CLOB"))]:
+                            con.execute(f'UPDATE "{table}" SET "{col}" = ? || substr("{col}", ?) '
+                                        f'WHERE substr("{col}", 1, ?) = ?', (b, len(a) + 1, len(a), a))
+    return [str(r) for r in earlier]
+
+
 def _experiment_id(mlflow, name: str, root: Path) -> str:
     exp = mlflow.get_experiment_by_name(name)
     if exp is not None:
@@ -221,7 +277,7 @@ def _experiment_id(mlflow, name: str, root: Path) -> str:
         return exp.experiment_id
     location = None
     if mlflow.get_tracking_uri().startswith("sqlite:"):
-        location = (root / "mlartifacts").as_uri()  # artefacts beside the local store
+        location = (root / ARTIFACTS).as_uri()  # artefacts beside the local store (relocate_store)
     return mlflow.create_experiment(name, artifact_location=location, tags=EXPERIMENT_KIND)
 
 
@@ -288,10 +344,11 @@ def machine_tags() -> dict:
 
 
 @contextmanager
-def stage_run(stage: str, cfg, data_hash: str | None = None):
+def stage_run(stage: str, cfg, data_hash: str | None = None, *, from_process_start: bool = True):
     """One MLflow run for one stage, from the stage process's start: resolved config as params
     and artefact, tags naming the git commit, the DVC stage and a hash of the data read.
-    ``EHIL_PARENT_RUN_ID`` nests it (a sweep); under `dvc repro` it nests in the pipeline's run."""
+    ``EHIL_PARENT_RUN_ID`` nests it (a sweep); under `dvc repro` it nests in the pipeline's run.
+    ``from_process_start=False``: the run starts now (a sweep's job: its process runs every job)."""
     import mlflow
 
     root = repo_root()
@@ -300,6 +357,10 @@ def stage_run(stage: str, cfg, data_hash: str | None = None):
         os.environ.setdefault(name, value)
     repro_parent = None
     try:
+        moved = relocate_store(root)
+        if moved:
+            print(f"the MLflow store {root / 'mlflow.db'} pointed at the artefacts of {', '.join(moved)}: "
+                  f"it now points at {root / ARTIFACTS}", file=sys.stderr)
         mlflow.set_tracking_uri(uri)
         params = to_dict(cfg)
         exp_id = _experiment_id(mlflow, params.get("mlflow", {}).get("experiment", "ehil"), root)
@@ -312,7 +373,8 @@ def stage_run(stage: str, cfg, data_hash: str | None = None):
             parent = repro_parent = _dvc_parent_run(mlflow, exp_id, tags["profile"])
         if parent:
             tags["mlflow.parentRunId"] = parent
-        created = mlflow.MlflowClient().create_run(exp_id, start_time=_process_start_ms(), tags=tags, run_name=stage)
+        start = _process_start_ms() if from_process_start else _now_ms()
+        created = mlflow.MlflowClient().create_run(exp_id, start_time=start, tags=tags, run_name=stage)
         run = mlflow.start_run(run_id=created.info.run_id)
     except Exception as e:  # noqa: BLE001 - any failure to reach the store, named
         raise TrackingError(f"stage {stage}: the MLflow tracking store at {uri} cannot be used: "
@@ -372,3 +434,11 @@ class SweepParentRun(_HydraCallback):
 
         mlflow.MlflowClient().set_terminated(self.run_id)
         os.environ.pop("EHIL_PARENT_RUN_ID", None)
+
+
+if __name__ == "__main__":  # python -m ehil.tracking relocate
+    if sys.argv[1:] != ["relocate"]:
+        sys.exit("usage: python -m ehil.tracking relocate   (point a copied or moved checkout's mlflow.db at its "
+                 "own mlartifacts/)")
+    moved = relocate_store()
+    print(f"moved from {', '.join(moved)} to {repo_root() / ARTIFACTS}" if moved else "nothing to move")

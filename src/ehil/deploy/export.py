@@ -27,7 +27,25 @@ def export_onnx(module: torch.nn.Module, example: torch.Tensor, path: Path, outp
         torch.onnx.export(module.eval(), (example,), str(path), input_names=["x"], output_names=list(outputs),
                           dynamo=True, opset_version=ONNX_OPSET, external_data=False, verbose=False,
                           dynamic_shapes=({0: Dim("batch", min=1, max=4096)},))
+    _strip_stack_traces(path)
     return path
+
+
+def _strip_stack_traces(path: Path) -> None:
+    """torch.onnx writes each node's Python stack trace into the model (``pkg.torch.onnx.stack_trace``:
+    absolute paths of this machine's checkout and virtual environment). They go: a bundle names
+    no machine, and the same networks export to the same bytes from any checkout."""
+    import onnx
+
+    model = onnx.load(str(path))
+    graphs = [model.graph, *(f for f in model.functions)]
+    for graph in graphs:
+        for node in graph.node:
+            kept = [p for p in node.metadata_props if not p.key.endswith("stack_trace")]
+            del node.metadata_props[:]
+            node.metadata_props.extend(kept)
+            graphs.extend(a.g for a in node.attribute if a.type == onnx.AttributeProto.GRAPH)
+    onnx.save(model, str(path))
 
 
 def write_bundle(out_dir, models_dir, limits, lam: float | None, resolution, fps: int = FPS, extra: dict | None = None,

@@ -205,10 +205,10 @@ def failure_counts(df: pd.DataFrame) -> dict:
 
 
 def method_figures(summary: dict, method: str) -> dict:
-    """One method's part of a ``summarise`` document, without the method in the names
-    (``success.seen.rate``, ``adaptability.C2.rate``): what a per-method MLflow run carries,
-    evaluate_online's child runs and a sweep's jobs alike, so their runs compare in one chart."""
-    return {k: summary[k][method] for k in ("success", "adaptability", "manipulability", "robustness")
+    """One method's part of a ``summarise`` document, named as in the whole document
+    (``success.<method>.seen.rate``, ``adaptability.<method>.C2.rate``): what a per-method MLflow
+    run carries, evaluate_online's child runs and a sweep's jobs alike."""
+    return {k: {method: summary[k][method]} for k in ("success", "adaptability", "manipulability", "robustness")
             if method in summary.get(k, {})}
 
 

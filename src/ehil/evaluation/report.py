@@ -11,6 +11,8 @@ import json
 import sys
 from pathlib import Path
 
+from ehil.tracking import read_metrics
+
 BEGIN, END = "<!-- results:begin (python -m ehil.evaluation.report --write README.md) -->", "<!-- results:end -->"
 
 # The paper's Table II (100 trials each, 50 seen and 50 unseen) and its Table III, for comparison.
@@ -39,7 +41,7 @@ def headline_table(root: Path) -> str:
     [95 % interval]), adaptability, manipulability and robustness, beside the paper's figures."""
     root = Path(root)
     online = json.loads((root / "breakdowns" / "online.json").read_text())
-    offline = json.loads((root / "metrics" / "offline.json").read_text())["table3"]["test"]
+    offline = read_metrics("offline", root)["table3"]["test"]
     methods = list(online["success"])
     head = ("| method | seen 17-20 | unseen 21-24 | overall | adaptability (Table IV) | goal volumes (Table V) "
             "| camera moved, lighting |")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ehil.config import load_params
 from ehil.plotting import pyplot, save_figure
-from ehil.tracking import data_hash, log_to_parent, stage_run, write_metrics
+from ehil.tracking import data_hash, log_to_parent, numbers, stage_run, write_metrics
 from ehil.training.stages import STAGES, epoch_history, is_rank_zero, stage_dataset
 
 CURVES = ("train_", "val_")  # the metrics a training's curves draw
@@ -92,7 +92,9 @@ def run_stage(name: str, argv=None) -> dict:
         curves = plot_curves(run.info.run_id, model_file.parent / "training_curves.png", history)
         if curves:
             mlflow.log_artifact(str(curves))
-        log_to_parent(name, metrics)
+        figures = numbers(metrics, name)  # train_state.val_acc: the name DVC gives it (the epochs' curves are val_acc)
+        mlflow.log_metrics(figures)
+        log_to_parent(figures)
     write_metrics(name, metrics)
     print(json.dumps(metrics, indent=2))
     return metrics
