@@ -12,6 +12,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -39,6 +40,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -60,6 +62,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -82,6 +85,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -119,6 +123,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -150,6 +155,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -176,6 +182,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -210,6 +217,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -244,6 +252,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -270,6 +279,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -295,6 +305,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -357,6 +368,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -413,6 +425,7 @@ stages:
         - src/ehil/__init__.py
         - src/ehil/cpu_dispatch.py
         - src/ehil/parallel.py
+        - src/ehil/quiet.py
         - src/ehil/config.py
         - src/ehil/tracking.py
         - src/ehil/vocabulary
@@ -473,6 +486,7 @@ stages:
         - src/ehil/__init__.py
         - src/ehil/cpu_dispatch.py
         - src/ehil/parallel.py
+        - src/ehil/quiet.py
         - src/ehil/config.py
         - src/ehil/tracking.py
         - src/ehil/vocabulary
@@ -508,6 +522,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -573,6 +588,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -623,6 +639,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary

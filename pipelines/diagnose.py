@@ -40,8 +40,9 @@ def main() -> None:
         print(f"{rung:13s} {o['successes']}/{o['trials']} = {o['rate']:.2f} [{o['ci95'][0]:.2f}, {o['ci95'][1]:.2f}]"
               f"{'  (diagnostic)' if r['diagnostic'] else ''}")
     for method, f in summary["fill_reading"].items():  # the fill network in the closed loop, >= 80 % full
-        print(f"{method} fill reading - truth (diagnostic): seen bias {f['seen']['bias_pts']:+.1f} pts, "
-              f"MAE {f['seen']['mae_pts']:.1f}; unseen bias {f['unseen']['bias_pts']:+.1f}, MAE {f['unseen']['mae_pts']:.1f}")
+        said = [f"{case} bias {f[case]['bias_pts']:+.1f} pts, MAE {f[case]['mae_pts']:.1f}" if f[case]["steps"]
+                else f"{case}: no step at least 80 % full" for case in ("seen", "unseen")]
+        print(f"{method} fill reading - truth (diagnostic): {'; '.join(said)}")
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 import torch
+from tqdm import tqdm
 
 from ehil.policy.methods import configure
 from ehil.config import load_params, paths, to_dict
@@ -52,7 +53,7 @@ def main() -> None:
     failed = records[(~records.success) & (records.method == "ehil")]
     by_trial = dict(tuple(traces.groupby("trial_id", sort=False)))  # one pass, not a scan per trial
     traced = []
-    for i, rec in enumerate(failed.to_dict("records")):
+    for i, rec in enumerate(tqdm(failed.to_dict("records"), desc="failure traces", unit="trial")):
         doc, graph = failure_trace(rec, by_trial[rec["trial_id"]], n)
         (out / "traces").mkdir(exist_ok=True)
         (out / "traces" / f"{rec['trial_id']}.json").write_text(json.dumps(doc, indent=2, default=float) + "\n")

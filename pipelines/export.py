@@ -9,6 +9,7 @@ from pathlib import Path
 
 import mlflow
 import mlflow.onnx
+from tqdm import tqdm
 
 from ehil.config import load_params, paths
 from ehil.deploy.bundle import load_bundle
@@ -35,7 +36,7 @@ def log_networks(bundle_dir: Path) -> dict:
     from mlflow.models import infer_signature
 
     uris = {}
-    for path in sorted(Path(bundle_dir).glob("*.onnx")):
+    for path in tqdm(sorted(Path(bundle_dir).glob("*.onnx")), desc="logging networks to MLflow", unit="network"):
         session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
         inp = session.get_inputs()[0]
         x = np.zeros([d if isinstance(d, int) else 1 for d in inp.shape], np.float32)
@@ -52,14 +53,9 @@ def register(report: dict, bundle, name: str):
     def inside(run):
         mlflow.log_artifacts(str(bundle.path), "bundle")
         client = mlflow.MlflowClient()
-        try:
-            client.get_registered_model(name)
-        except mlflow.exceptions.MlflowException:
-            client.create_registered_model(name, description="EHIL pouring controller: the deployment bundle "
-                                                             "(manifest.json + ONNX networks) as a pyfunc model")
         log_networks(bundle.path)
-        info = log_pouring_model(bundle.path, name)
-        version = str(info.registered_model_version)
+        _, version = log_pouring_model(bundle.path, name)
+        version = str(version)
         for k, v in {"lambda": str(bundle.manifest["lambda"]), "git.commit": bundle.manifest["git_commit"],
                      "methods": ",".join(bundle.manifest["methods"])}.items():
             client.set_model_version_tag(name, version, k, v)
@@ -97,7 +93,7 @@ def main() -> None:
              "metrics": {"offline": shipped_table3(offline, methods), "online": online_summary}}
     write_bundle(out, p["models"], limits, read_tuned_lambda(p["models"]), cfg.data.ingest.resolution,
                  int(cfg.data.ingest.fps), extra, methods=methods,
-                 demonstrators=read_demonstrators(p["labels"], required=False))
+                 demonstrators=read_demonstrators(p["labels"], required=False), progress=True)
     bundle = load_bundle(out)  # refuse to ship what does not load
     same = {f: bundle.manifest["files"][f] == h for f, h in online.get("bundle_files_sha256", {}).items()}
     report = {"bundle": str(out), "files": {f: (out / f).stat().st_size for f in bundle.manifest["files"]},

@@ -12,6 +12,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -42,6 +43,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -106,6 +108,7 @@ stages:
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
       - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary

@@ -15,8 +15,8 @@ SRC = ROOT / "src"
 # Bottom to top. A module may import its own layer and the layers below it, never one above.
 LAYERS = ("foundation", "sim", "data", "models", "training", "policy", "deploy", "rollout", "evaluation", "explain",
           "ablation")
-FOUNDATION = {"ehil", "ehil.config", "ehil.cpu_dispatch", "ehil.parallel", "ehil.plotting", "ehil.tracking",
-              "ehil.vocabulary"}
+FOUNDATION = {"ehil", "ehil.config", "ehil.cpu_dispatch", "ehil.parallel", "ehil.plotting", "ehil.quiet",
+              "ehil.tracking", "ehil.vocabulary"}
 
 
 def layer(module: str) -> str:

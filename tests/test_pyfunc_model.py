@@ -42,8 +42,8 @@ def registered(tmp_path, monkeypatch, smoke_cfg):
                           (64, 48))
     mlflow.set_experiment("pyfunc")
     with mlflow.start_run():
-        info = log_pouring_model(bundle, "ehil-pouring")
-    return bundle, info
+        info, version = log_pouring_model(bundle, "ehil-pouring")
+    return bundle, info, version
 
 
 def pour_frames(n=6):
@@ -59,8 +59,8 @@ def pour_frames(n=6):
 
 
 def test_the_registered_version_loads_by_uri_and_decides_as_the_runtime(registered, tmp_path):
-    bundle, info = registered
-    assert info.registered_model_version == 1 and info.signature.params is not None
+    bundle, info, version = registered
+    assert int(version) == 1 and info.signature.params is not None
     model_dir = tmp_path / "mlruns"
     assert not list(model_dir.rglob("*.pkl")), "a model from code: nothing pickled"
     model = mlflow.pyfunc.load_model("models:/ehil-pouring/1")
@@ -76,8 +76,10 @@ def test_the_registered_version_loads_by_uri_and_decides_as_the_runtime(register
         assert list(got.state) == [-1 if d.state is None else d.state for d in want]
     with pytest.raises(Exception, match="params.method"):
         model.predict(frames, params={"method": "ehil_target_view"})  # the bundle does not hold it
-    with pytest.raises(Exception, match="uint8"):
+    with pytest.raises(ValueError, match="uint8") as wrong:
         model.predict(frames.astype(np.float32))
+    assert str(wrong.value).startswith("input: frames of dtype float32") and len(str(wrong.value)) < 200
+    assert model.predict(frames.astype(np.int64)).equals(model.predict(frames))  # JSON's integers, as served
 
 
 def _free_port() -> int:
@@ -88,7 +90,7 @@ def _free_port() -> int:
 
 @pytest.mark.slow
 def test_mlflow_models_serve_answers_invocations(registered, tmp_path):
-    bundle, _ = registered
+    bundle, _, _ = registered
     port = _free_port()
     mlflow_cli = [sys.executable, "-m", "mlflow", "models", "serve", "-m", "models:/ehil-pouring/1",
                   "--env-manager", "local", "-h", "127.0.0.1", "-p", str(port)]
@@ -114,6 +116,14 @@ def test_mlflow_models_serve_answers_invocations(registered, tmp_path):
         want = [rt.step(f) for f in frames]
         assert [r["step"] for r in rows] == [1, 2, 3]
         assert np.allclose([r["theta"] for r in rows], [d.theta for d in want])
+        # a method the bundle does not hold: 400, and the reason is the last line of what the server says
+        bad = json.dumps({"inputs": frames.tolist(), "params": {"method": "act"}}).encode()
+        with pytest.raises(urllib.error.HTTPError) as refused:
+            urllib.request.urlopen(urllib.request.Request(f"http://127.0.0.1:{port}/invocations", bad,
+                                                          {"Content-Type": "application/json"}), timeout=30)
+        said = json.loads(refused.value.read())
+        assert refused.value.code == 400
+        assert said["stack_trace"].strip().splitlines()[-1].startswith("ValueError: params.method is 'act'")
     finally:
         server.terminate()
         server.wait(30)

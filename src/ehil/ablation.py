@@ -56,7 +56,7 @@ def aggregate(cfg: DictConfig, p: dict, stage: str, network: str) -> None:
     tuned for the job's networks (tune_lambda reads F1 and F2 alone, which are trained by then)."""
     tune_and_write(cfg, p["models"])
     _, _, summary = aggregate_round(cfg, p["models"], p["labels"], network, progress=False)
-    mlflow.log_metrics(numbers(summary, stage)  # as the stage names them)
+    mlflow.log_metrics(numbers(summary, stage))  # as the stage names them
 
 
 # A method's training steps that are not trainings: the rounds of aggregation.

@@ -74,7 +74,7 @@ def _run(fn, jobs, workers, initializer, initargs, failed, name, error, say):
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
-                i = futures[fut]
+                i = futures.pop(fut)  # a finished job's result is let go once yielded (ingest's are frames)
                 try:
                     result = fut.result()
                 except BrokenProcessPool:

@@ -246,7 +246,6 @@ def relocate_store(root: Path | None = None) -> list[str]:
     db = root / "mlflow.db"
     if tracking_uri(root) != f"sqlite:///{db}" or not db.is_file():
         return []  # a server, or a store of the user's choosing: its locations are its own
-    here = root / ARTIFACTS
     with contextlib.closing(sqlite3.connect(db, timeout=30)) as con:
         try:
             found = [r[0] for r in con.execute("SELECT DISTINCT artifact_location FROM experiments")]

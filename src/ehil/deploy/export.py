@@ -11,6 +11,7 @@ from pathlib import Path
 
 import torch
 from torch.export import Dim
+from tqdm import tqdm
 
 from ehil.deploy.bundle import FORMAT, MANIFEST, SCHEMA_VERSION, manifest_digest, model_file, sha256, sign, signing_key
 from ehil.policy.methods import FillPacedEhil, get_method
@@ -49,12 +50,14 @@ def _strip_stack_traces(path: Path) -> None:
 
 
 def write_bundle(out_dir, models_dir, limits, lam: float | None, resolution, fps: int = FPS, extra: dict | None = None,
-                 methods=("ehil", "bc"), key: bytes | None = None, demonstrators: dict | None = None) -> Path:
+                 methods=("ehil", "bc"), key: bytes | None = None, demonstrators: dict | None = None,
+                 progress: bool = False) -> Path:
     """Export the trained networks of ``models_dir`` for ``methods`` (names, or Method objects) and
     write the manifest. ``resolution`` is the networks' input (width, height); ``lam`` B(.)'s
     lambda (None only for methods that read none, such as BC alone); ``demonstrators`` where the
     operators slowed down (``read_demonstrators``: the fill-paced presets stop by it); ``extra``
-    adds provenance and metrics; ``key`` signs the manifest (default: the configured key, if any)."""
+    adds provenance and metrics; ``key`` signs the manifest (default: the configured key, if any);
+    ``progress`` draws a bar over the networks (the export stage's)."""
     out_dir, models_dir = Path(out_dir), Path(models_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     if not methods:
@@ -81,7 +84,7 @@ def write_bundle(out_dir, models_dir, limits, lam: float | None, resolution, fps
     examples = {"image": torch.zeros(2, 3, h, w), "features": torch.zeros(2, info.get("n_features", 0)),
                 **{name: torch.zeros(2, 3, int(v["resize"][1]), int(v["resize"][0])) for name, v in views.items()}}
     files = {}
-    for e in exported:
+    for e in tqdm(exported, desc="exporting to ONNX", unit="network", disable=not progress):
         path = export_onnx(e.module, examples[e.example], out_dir / model_file(e.name), e.outputs)
         files[path.name] = sha256(path)
     manifest = {

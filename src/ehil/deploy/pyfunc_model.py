@@ -31,7 +31,7 @@ import mlflow
 import numpy as np
 import pandas as pd
 from mlflow.models.signature import ModelSignature
-from mlflow.types.schema import ColSpec, ParamSchema, ParamSpec, Schema, TensorSpec
+from mlflow.types.schema import ColSpec, ParamSchema, ParamSpec, Schema
 
 from ehil.deploy.bundle import load_bundle, read_manifest
 from ehil.deploy.runtime import Runtime
@@ -43,11 +43,31 @@ PIP_REQUIREMENTS = ("numpy", "pandas", "opencv-python-headless", "onnxruntime", 
 
 
 def signature(methods) -> ModelSignature:
-    """Frames in, one decision per frame out; the task as params."""
+    """One decision per frame out; the task as params. The frames in are checked by ``check_frames``,
+    not by an input schema: MLflow's schema check answers a wrong frame with the whole array
+    before the reason (thousands of characters); ``check_frames`` says what is wrong in one line."""
     params = ParamSchema([ParamSpec("method", "string", str(methods[0])), ParamSpec("goal_ml", "double", 0.0),
                           ParamSpec("capacity_ml", "double", 0.0), ParamSpec("lambda", "double", -1.0)])
-    return ModelSignature(inputs=Schema([TensorSpec(np.dtype(np.uint8), (-1, -1, -1, 3))]),
-                          outputs=Schema([ColSpec(t, name) for name, t in OUTPUT_COLUMNS]), params=params)
+    return ModelSignature(inputs=None, outputs=Schema([ColSpec(t, name) for name, t in OUTPUT_COLUMNS]), params=params)
+
+
+def check_frames(model_input) -> np.ndarray:
+    """The frames of one pour as (n, H, W, 3) uint8, or a ValueError that says what is wrong in
+    its first line (never the array: a pour is megabytes)."""
+    frames = np.asarray(model_input)
+    if frames.ndim == 3:
+        frames = frames[None]
+    if frames.ndim != 4 or frames.shape[-1] != 3 or not frames.size:
+        raise ValueError(f"input: frames of shape {tuple(frames.shape)}; expected (n, H, W, 3), BGR, the frames of "
+                         f"one pour in order")
+    if np.issubdtype(frames.dtype, np.integer) and frames.dtype != np.uint8:  # JSON's integers (models serve)
+        if frames.min() < 0 or frames.max() > 255:
+            raise ValueError(f"input: pixel values {frames.min()}..{frames.max()}; expected 0..255 (uint8 frames)")
+        frames = frames.astype(np.uint8)
+    if frames.dtype != np.uint8:
+        raise ValueError(f"input: frames of dtype {frames.dtype}; expected uint8 pixels 0..255, BGR (a float frame "
+                         f"is ambiguous: 0..1 or 0..255)")
+    return frames
 
 
 class PouringController(mlflow.pyfunc.PythonModel):
@@ -57,17 +77,12 @@ class PouringController(mlflow.pyfunc.PythonModel):
         self.bundle = load_bundle(Path(context.artifacts[ARTIFACT]))
         self.runtimes: dict[str, Runtime] = {}
 
-    def predict(self, context, model_input, params=None) -> pd.DataFrame:
+    def predict(self, context, model_input: np.ndarray, params: dict | None = None) -> pd.DataFrame:
         methods = self.bundle.manifest["methods"]
         p = {"method": methods[0], "goal_ml": 0.0, "capacity_ml": 0.0, "lambda": -1.0, **(params or {})}
         if p["method"] not in methods:
             raise ValueError(f"params.method is {p['method']!r}; this model's bundle holds {methods}")
-        frames = np.asarray(model_input)
-        if frames.ndim == 3:
-            frames = frames[None]
-        if frames.dtype != np.uint8 or frames.ndim != 4 or frames.shape[-1] != 3:
-            raise ValueError(f"input: frames of shape {frames.shape} and dtype {frames.dtype}; expected (n, H, W, 3) "
-                             f"uint8, BGR, the frames of one pour in order")
+        frames = check_frames(model_input)
         goal, capacity = float(p["goal_ml"]), float(p["capacity_ml"])
         if goal > 0 and capacity <= 0:
             raise ValueError("params.goal_ml needs params.capacity_ml, the container's capacity in ml")
@@ -85,17 +100,28 @@ class PouringController(mlflow.pyfunc.PythonModel):
 
 
 def log_pouring_model(bundle_dir, registered_name: str | None = None):
-    """Log the bundle as this model (inside the active run) and, with ``registered_name``, register
-    it as a new version. Returns MLflow's ModelInfo."""
+    """Log the bundle as this model (inside the active run) and, with ``registered_name``, make it a
+    new version of that registered model (created where there is none). Returns MLflow's ModelInfo and the
+    version (None without a name). The input example is one black frame at the networks' input."""
     import ehil
 
     manifest = read_manifest(bundle_dir)
-    return mlflow.pyfunc.log_model(
+    w, h = manifest["preprocessing"]["resize"]
+    info = mlflow.pyfunc.log_model(
         name="pouring_controller", python_model=__file__, artifacts={ARTIFACT: str(bundle_dir)},
         code_paths=[str(Path(ehil.__file__).parent)], signature=signature(manifest["methods"]),
-        pip_requirements=list(PIP_REQUIREMENTS), registered_model_name=registered_name,
+        input_example=np.zeros((1, int(h), int(w), 3), np.uint8), pip_requirements=list(PIP_REQUIREMENTS),
         metadata={"bundle_format": manifest["format"], "schema_version": manifest["schema_version"],
                   "methods": manifest["methods"], "lambda": manifest["lambda"]})
+    if registered_name is None:
+        return info, None
+    client = mlflow.MlflowClient()
+    if not client.search_registered_models(f"name = '{registered_name}'"):  # asked, not tried: no "already exists"
+        client.create_registered_model(registered_name, description="EHIL pouring controller: the deployment "
+                                       "bundle (manifest.json + ONNX networks) as a pyfunc model")
+    version = client.create_model_version(registered_name, info.model_uri, run_id=info.run_id,
+                                                         model_id=info.model_id)
+    return info, version.version
 
 
 mlflow.models.set_model(PouringController())

@@ -193,8 +193,8 @@ def fill_reading_errors(records: pd.DataFrame, traces: pd.DataFrame, top: float 
 
     def figures(g):
         return {"steps": int(len(g)), "trials": int(g.trial_id.nunique()),
-                "bias_pts": float(g.error_pts.mean()) if len(g) else float("nan"),
-                "mae_pts": float(g.error_pts.abs().mean()) if len(g) else float("nan")}
+                "bias_pts": float(g.error_pts.mean()) if len(g) else None,  # None: no step that full
+                "mae_pts": float(g.error_pts.abs().mean()) if len(g) else None}
 
     out = {}
     for method, g in t.groupby("method"):

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from tqdm import tqdm
 
 from ehil.data.ingest import check_aligned, load_frames
 from ehil.plotting import pyplot, save_figure
@@ -61,7 +62,7 @@ def distinct_predictions(methods) -> list:
 
 
 def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("ehil", "bc"), train_stride: int = 1,
-                     views: dict | None = None) -> dict:
+                     views: dict | None = None, progress: bool = True) -> dict:
     """Table III for the given methods (their networks under ``models_dir``). Test accuracy is
     over every test frame; train accuracy over the frames trained on (every ``train_stride``-th),
     which also keeps this stage short on a large demonstration set. ``views``: view name -> the
@@ -80,7 +81,7 @@ def evaluate_offline(dataset_dir, labels_dir, models_dir, plots_dir, methods=("e
     samples = labels["sample"].to_numpy()
     # One pass of each network over the frames: the 13 registered methods run 8 networks that read
     # frames, and ran 14 passes over them when each method predicted its own columns.
-    for m in distinct_predictions(methods):
+    for m in tqdm(distinct_predictions(methods), desc="offline predictions", unit="network set", disable=not progress):
         for column, values in m.predict_offline(nets[m.name], frames, samples).items():
             labels[column] = values
 

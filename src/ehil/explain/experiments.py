@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 import pandas as pd
 import torch
+from tqdm import tqdm
 
 from ehil.data.ingest import check_aligned, ingest, load_frames
 from ehil.data.label import fill_fractions, label_dataset
@@ -157,7 +158,7 @@ def prediction_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path
     state_net, _ = io.load(model_path(models_dir, "state"))
     fill_nets = {r.network: io.load(model_path(models_dir, r.network))[0] for r in readings.values() if r.truth == "fill"}
     rows, graphs = [], {}
-    for d in demos.itertuples():
+    for d in tqdm(list(demos.itertuples()), desc="failure prediction", unit="demonstration"):
         ep = labels[labels.episode_id == d.episode_id].sort_values("frame")
         task = tasks[d.task]
         cap = get_scene(int(d.scene)).container.capacity * 1e6
@@ -283,7 +284,7 @@ def perturbation_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Pa
     state_net, _ = io.load(model_path(models_dir, "state"))
     prep = runtime.prep
     rows, summary = [], {}
-    for case in ex.cases:
+    for case in tqdm(list(ex.cases), desc="perturbations", unit="case"):
         names = ["stirring_stick"] if case == "stirring_stick_milk" else [str(case)]
         additions = (Addition(0.0, 0.1 * cap, "milk", 1.0, 0.3 * cap),) if case == "stirring_stick_milk" else ()
         # Replay: the same commands, the same seed, the disturbance in view.
