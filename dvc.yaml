@@ -11,6 +11,8 @@ stages:
       - pipelines/episodes.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -37,6 +39,8 @@ stages:
       - pipelines/ingest.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -57,6 +61,8 @@ stages:
       - pipelines/ingest.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -78,6 +84,8 @@ stages:
       - pipelines/label.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -114,6 +122,8 @@ stages:
       - pipelines/train_phase.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -144,6 +154,8 @@ stages:
       - pipelines/train_state.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -169,6 +181,8 @@ stages:
       - pipelines/train_state_target.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -202,6 +216,8 @@ stages:
       - pipelines/train_fill.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -235,6 +251,8 @@ stages:
       - pipelines/train_action.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -260,6 +278,8 @@ stages:
       - pipelines/train_bc.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -284,6 +304,8 @@ stages:
       - pipelines/evaluate_offline.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -345,6 +367,8 @@ stages:
       - pipelines/tune_lambda.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -400,6 +424,8 @@ stages:
         - pipelines/aggregate_fill.py
         - src/ehil/__init__.py
         - src/ehil/cpu_dispatch.py
+        - src/ehil/parallel.py
+        - src/ehil/quiet.py
         - src/ehil/config.py
         - src/ehil/tracking.py
         - src/ehil/vocabulary
@@ -459,6 +485,8 @@ stages:
         - pipelines/train_fill_dagger.py
         - src/ehil/__init__.py
         - src/ehil/cpu_dispatch.py
+        - src/ehil/parallel.py
+        - src/ehil/quiet.py
         - src/ehil/config.py
         - src/ehil/tracking.py
         - src/ehil/vocabulary
@@ -493,6 +521,8 @@ stages:
       - pipelines/evaluate_online.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -557,6 +587,8 @@ stages:
       - pipelines/export.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -606,6 +638,8 @@ stages:
       - pipelines/explain.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary

@@ -10,7 +10,7 @@ from pathlib import Path
 from ehil.policy.methods import configure
 from ehil.config import load_params, paths
 from ehil.evaluation.diagnose import diagnose, ladder_table, plot_ladder
-from ehil.tracking import numbers, publish
+from ehil.tracking import publish
 
 # What `dvc metrics show` lists; per scene, per shape and per rung counts are in breakdowns/diagnose.json.
 HEADLINE = ("rungs.*.seen.rate", "rungs.*.unseen.rate", "rungs.*.overall.rate", "slow_fill")
@@ -31,7 +31,7 @@ def main() -> None:
     table = ladder_table(summary)
     table.to_csv(plots / "diagnose_ladder.csv", index=False)
     plot_ladder(table, plots / "diagnose_ladder.png")
-    publish("diagnose", cfg, summary, scalars=numbers({"rungs": summary["rungs"], "slow_fill": summary["slow_fill"]}),
+    publish("diagnose", cfg, summary, logged=("rungs", "slow_fill"),
             headline=HEADLINE,
             artifacts=[out / "ladder_trials.csv", out / "slowing_delays.csv", plots / "diagnose_ladder.png",
                        plots / "diagnose_ladder.csv"])
@@ -40,8 +40,9 @@ def main() -> None:
         print(f"{rung:13s} {o['successes']}/{o['trials']} = {o['rate']:.2f} [{o['ci95'][0]:.2f}, {o['ci95'][1]:.2f}]"
               f"{'  (diagnostic)' if r['diagnostic'] else ''}")
     for method, f in summary["fill_reading"].items():  # the fill network in the closed loop, >= 80 % full
-        print(f"{method} fill reading - truth (diagnostic): seen bias {f['seen']['bias_pts']:+.1f} pts, "
-              f"MAE {f['seen']['mae_pts']:.1f}; unseen bias {f['unseen']['bias_pts']:+.1f}, MAE {f['unseen']['mae_pts']:.1f}")
+        said = [f"{case} bias {f[case]['bias_pts']:+.1f} pts, MAE {f[case]['mae_pts']:.1f}" if f[case]["steps"]
+                else f"{case}: no step at least 80 % full" for case in ("seen", "unseen")]
+        print(f"{method} fill reading - truth (diagnostic): {'; '.join(said)}")
 
 
 if __name__ == "__main__":

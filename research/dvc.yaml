@@ -11,6 +11,8 @@ stages:
       - pipelines/world_failure_modes.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -40,6 +42,8 @@ stages:
       - pipelines/diagnose.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary
@@ -103,6 +107,8 @@ stages:
       - pipelines/evaluate_online.py
       - src/ehil/__init__.py
       - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
       - src/ehil/config.py
       - src/ehil/tracking.py
       - src/ehil/vocabulary

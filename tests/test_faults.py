@@ -72,7 +72,7 @@ def test_an_unreachable_tracking_server_fails_the_stage_clearly_after_writing_it
     with pytest.raises(TrackingError, match=r"http://127.0.0.1:9.*metrics/ingest.json is written"):
         publish("ingest", smoke_cfg, {"episodes": 3})
     assert time.monotonic() - t0 < 60, "it hung"
-    assert json.loads((tmp_path / "metrics" / "ingest.json").read_text()) == {"episodes": 3}
+    assert json.loads((tmp_path / "metrics" / "ingest.json").read_text()) == {"ingest": {"episodes": 3}}
 
 
 def test_a_disk_that_fills_while_frames_are_written_leaves_no_dataset_that_looks_complete(recorded, tmp_path,
@@ -111,4 +111,26 @@ def test_a_locked_tracking_store_fails_the_stage_in_bounded_time_after_writing_i
     finally:
         lock.close()
     assert time.monotonic() - t0 < 90, "it hung"
-    assert json.loads((tmp_path / "metrics" / "ingest.json").read_text()) == {"episodes": 2}
+    assert json.loads((tmp_path / "metrics" / "ingest.json").read_text()) == {"ingest": {"episodes": 2}}
+
+
+def dies_on_the_second_episode(args):
+    """A recording worker's job whose process dies on one episode."""
+    from ehil.sim.record import _record_one
+
+    if args[0].episode_id.endswith("trial01"):
+        os._exit(9)
+    return _record_one(args)
+
+
+def test_a_recording_worker_that_dies_fails_the_stage_by_episode_in_bounded_time(smoke_cfg, tmp_path, bounded):
+    from omegaconf import OmegaConf
+
+    from ehil.parallel import WorkerError
+    from ehil.sim.record import record_demonstration_set
+
+    cfg = OmegaConf.merge(smoke_cfg, {"data": {"episodes": {"seen_scenes": [1], "trials_per_seen_scene": 3,
+                                                            "unseen_scenes": [], "workers": 2}},
+                                      "world": {"physics": {"time_limit_s": 0.4}}})
+    with bounded(120), pytest.raises(WorkerError, match=r"episode scene01_trial01: its worker process died, twice"):
+        record_demonstration_set(cfg, tmp_path / "episodes", progress=False, job=dies_on_the_second_episode)
