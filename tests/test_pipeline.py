@@ -114,7 +114,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
         assert set(online["success"][method]["failures"]) == {"miss", "overflow", "dribble", "surge", "underfill"}
     assert set(online["adaptability"]) == set(methods) - {"bc"}  # with a graph
     assert set(online["adaptability"]["ehil"]) == {"C2", "C5"} and "lambda_ablation" not in online  # the laboratory's
-    assert online["manipulability"]["ehil"]["28@90ml"]["goal_ml"] == 90
+    assert online["manipulability"]["ehil"]["28-90ml"]["goal_ml"] == 90
     # robustness: the smoke profile's scene 21 with the camera moved, every method on the same world seed
     robust = trials[trials.suite == "robustness"]
     assert sorted(robust.method) == sorted(methods) and robust.seed.nunique() == 1
@@ -370,9 +370,9 @@ def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
     assert {"online.adaptability.ehil.C2.rate", "online.adaptability.ehil.C5.rate"} <= set(ehil.data.metrics)
     assert ehil.data.metrics["online.adaptability.ehil.overall.trials"] == 2
     assert not any(k.startswith("online.adaptability.") for k in bc.data.metrics)
-    # one figure, one name: what `dvc metrics show` names online.success.ehil.seen.trials is that in a job
+    # one figure, one name: what `dvc metrics show` names online.success.ehil.seen.rate is that in a job
     in_dvc = dict(_leaves({"online": read_metrics("online", proj)}))
-    assert "online.success.ehil.seen.trials" in in_dvc and "online.success.ehil.seen.trials" in ehil.data.metrics
+    assert "online.success.ehil.seen.rate" in in_dvc and "online.success.ehil.seen.rate" in ehil.data.metrics
     assert {k for k in ehil.data.metrics if k.startswith("online.success.ehil.")} >= {
         k for k in in_dvc if k.startswith("online.success.ehil.")}
     # each job's run lasts as long as the job: they follow one another inside the sweep's run

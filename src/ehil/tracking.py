@@ -374,6 +374,7 @@ def stage_run(stage: str, cfg, data_hash: str | None = None, *, from_process_sta
             tags["mlflow.parentRunId"] = parent
         start = _process_start_ms() if from_process_start else _now_ms()
         created = mlflow.MlflowClient().create_run(exp_id, start_time=start, tags=tags, run_name=stage)
+        mlflow.set_experiment(experiment_id=exp_id)  # the run's own: a process's earlier active experiment would refuse it
         run = mlflow.start_run(run_id=created.info.run_id)
     except Exception as e:  # noqa: BLE001 - any failure to reach the store, named
         raise TrackingError(f"stage {stage}: the MLflow tracking store at {uri} cannot be used: "

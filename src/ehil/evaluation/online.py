@@ -97,7 +97,8 @@ def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> lis
     for c in m.cases:
         for i in range(int(m.trials_per_case)):
             for method in methods:
-                add(Trial("manipulability", f"{int(c.scene)}@{float(c.goal_ml):g}ml", int(c.scene),
+                # the case's name is an MLflow metric name's part: letters, digits, - _ . / and spaces
+                add(Trial("manipulability", f"{int(c.scene)}-{float(c.goal_ml):g}ml", int(c.scene),
                           seed(c.scene, 70 + i), method, goal_ml=float(c.goal_ml)))
     la = ev.lambda_ablation
     for lam in la.lambdas:
