@@ -40,9 +40,8 @@ def run_parallel(fn: Callable, jobs: Iterable, workers: int, name: Callable[[obj
     def failed(i: int, e: BaseException):
         return error(f"{name(jobs[i])}: {type(e).__name__}: {e}")
 
-    results = _ordered(_run(fn, jobs, workers, initializer, initargs, failed, name, error, say)) if ordered \
-        else _run(fn, jobs, workers, initializer, initargs, failed, name, error, say)
-    yield from results
+    pairs = _run(fn, jobs, workers, initializer, initargs, failed, name, error, say)
+    yield from _ordered(pairs) if ordered else pairs
 
 
 def _ordered(pairs: Iterator[tuple[int, object]]) -> Iterator[tuple[int, object]]:

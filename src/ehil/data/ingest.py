@@ -138,7 +138,7 @@ def _load_episode(args):
 
 
 def ingest(input_dir, out_dir, resolution=(128, 96), fps: float = 25.0, min_good_episodes: int = 1,
-           workers: int = 2, known_scenes=None, progress: bool = True, box=None, job=None) -> IngestResult:
+           workers: int = 2, known_scenes=None, progress: bool = True, box=None, job=_load_episode) -> IngestResult:
     """Validate and decode every episode under ``input_dir`` into ``out_dir`` (see the module's doc).
     ``box``: a view's crop (x0, y0, x1, y1, fractions of the frame) taken before the resize;
     None: the whole frame. An episode whose worker process dies twice fails the stage naming it
@@ -169,7 +169,7 @@ def ingest(input_dir, out_dir, resolution=(128, 96), fps: float = 25.0, min_good
         shutil.rmtree(scratch)
     try:
         ingested, quarantined, offset = _write_dataset(scratch, paths, input_dir, resolution, fps, known_scenes,
-                                                       workers, progress, box, job or _load_episode)
+                                                       workers, progress, box, job)
         swap_in(scratch, final)
     except OSError as e:
         shutil.rmtree(scratch, ignore_errors=True)
