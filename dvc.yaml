@@ -29,7 +29,6 @@ stages:
       - data.episodes
     outs:
       - ${data.episodes.out_dir}
-    metrics:
       - metrics/episodes.json:
           cache: false
 
@@ -51,7 +50,6 @@ stages:
       - data.ingest
     outs:
       - ${data.ingest.out_dir}
-    metrics:
       - metrics/ingest.json:
           cache: false
 
@@ -74,7 +72,6 @@ stages:
       - data.target_view
     outs:
       - ${data.target_view.out_dir}
-    metrics:
       - metrics/ingest_target_view.json:
           cache: false
 
@@ -103,7 +100,6 @@ stages:
           cache: false
       - ${data.label.out_dir}
       - plots/label_timelines.png
-    metrics:
       - metrics/label.json:
           cache: false
     plots:
@@ -144,7 +140,6 @@ stages:
       - data.label.n_states
     outs:
       - ${train.out_dir}/phase
-    metrics:
       - metrics/train_phase.json:
           cache: false
 
@@ -171,7 +166,6 @@ stages:
     params: *train_params
     outs:
       - ${train.out_dir}/state
-    metrics:
       - metrics/train_state.json:
           cache: false
 
@@ -206,7 +200,6 @@ stages:
       - data.target_view
     outs:
       - ${train.out_dir}/state_target
-    metrics:
       - metrics/train_state_target.json:
           cache: false
 
@@ -241,7 +234,6 @@ stages:
       - data.target_view
     outs:
       - ${train.out_dir}/fill
-    metrics:
       - metrics/train_fill.json:
           cache: false
 
@@ -268,7 +260,6 @@ stages:
     params: *train_params
     outs:
       - ${train.out_dir}/action
-    metrics:
       - metrics/train_action.json:
           cache: false
 
@@ -294,7 +285,6 @@ stages:
     params: *train_params
     outs:
       - ${train.out_dir}/bc
-    metrics:
       - metrics/train_bc.json:
           cache: false
 
@@ -340,7 +330,6 @@ stages:
       - plots/confusion_phase.png
       - plots/confusion_state.png
       - plots/confusion_state_target.png
-    metrics:
       - metrics/offline.json:
           cache: false
     plots:
@@ -392,7 +381,6 @@ stages:
           cache: false
       - ${train.out_dir}/lambda.json  # the lambda of B(.) for these networks: evaluate_online, export and sweeps read it
       - plots/lambda_traces.png
-    metrics:
       - metrics/tune_lambda.json:
           cache: false
     plots:
@@ -470,7 +458,6 @@ stages:
         - train.${item.network}.rollouts
       outs:
         - ${item.rollouts}
-      metrics:
         - metrics/${item.stage}.json:
             cache: false
 
@@ -511,7 +498,6 @@ stages:
         - data.target_view
       outs:
         - ${train.out_dir}/${item.network}
-      metrics:
         - metrics/train_${item.network}.json:
             cache: false
 
@@ -628,7 +614,6 @@ stages:
       - breakdowns/export.json:  # the whole document; metrics/export.json holds its headline
           cache: false
       - ${deploy.bundle_dir}
-    metrics:
       - metrics/export.json:
           cache: false
 
@@ -677,7 +662,6 @@ stages:
       - breakdowns/explain.json:  # the whole document; metrics/explain.json holds its headline
           cache: false
       - ${explain.out_dir}
-    metrics:
       - metrics/explain.json:
           cache: false
 

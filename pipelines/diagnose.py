@@ -12,7 +12,8 @@ from ehil.config import load_params, paths
 from ehil.evaluation.diagnose import diagnose, ladder_table, plot_ladder
 from ehil.tracking import publish
 
-# What `dvc metrics show` lists; per scene, per shape and per rung counts are in breakdowns/diagnose.json.
+# metrics/diagnose.json (`dvc metrics show metrics/diagnose.json`); per scene, per shape and per rung counts are in
+# breakdowns/diagnose.json.
 HEADLINE = ("rungs.*.seen.rate", "rungs.*.unseen.rate", "rungs.*.overall.rate", "slow_fill")
 
 

@@ -20,12 +20,13 @@ from ehil.policy.methods import configure, get_method, known_methods, networks_o
 from ehil.tracking import child_run, digest_files, numbers, publish
 from ehil.vocabulary import model_path
 
-# What `dvc metrics show` lists; per scene, per case, failures and checksums are in breakdowns/online.json.
-HEADLINE = ("trials", "lambda", "success.*.seen.rate", "success.*.unseen.rate", "success.*.overall.rate",
-            "success.*.overall.trials", "adaptability.*.*.rate", "manipulability.*.*.rate", "lambda_ablation.*.rate",
-            "robustness.*.*.rate")
+# The pipeline's one DVC metrics file (what `dvc metrics show` and `dvc exp show` list, and the `dvc repro`
+# run's online figures): each method's overall success, three columns that fit a terminal. Seen and unseen,
+# every case, trials, intervals, per scene, failures and checksums are in breakdowns/online.json and on the
+# stage's MLflow run (every other stage's metrics/<stage>.json is a plain output: tests/test_pipeline.py).
+HEADLINE = ("success.*.overall.rate",)
 # The laboratory's ablation runs every method: its headline is each one's overall success and EHIL against lambda,
-# named ablation.success.<method>.overall.rate: no column of `dvc exp show` has the product's name.
+# named ablation.success.<method>.overall.rate (`dvc metrics show metrics/ablation.json`).
 ABLATION_HEADLINE = ("trials", "success.*.overall.rate", "lambda_ablation.*.rate")
 
 
@@ -66,7 +67,7 @@ def main(argv=None) -> None:
     videos = [(v, "videos") for v in sorted((out / "videos").glob("*.mp4"))]
     headline = ABLATION_HEADLINE if stage == "ablation" else HEADLINE
     publish(stage, cfg, summary, metrics_name=name, metrics_artifact=f"{name}_metrics.json", headline=headline,
-            inside=per_method_runs(summary, methods, name), 
+            inside=per_method_runs(summary, methods, name),
             data_hash=digest_files([model_path(p["models"], k) for k in networks_of(methods)]),
             artifacts=[out / "trials.csv", plots / f"{name}_success.png", plots / f"{name}_success.csv", *videos])
     for method, r in summary.get("success", {}).items():

@@ -31,7 +31,6 @@ stages:
       - breakdowns/world_failure_modes.json:  # the whole document; metrics/world_failure_modes.json holds its headline
           cache: false
       - plots/world_failure_modes.png
-    metrics:
       - metrics/world_failure_modes.json:
           cache: false
 
@@ -91,7 +90,6 @@ stages:
           cache: false
       - ${evaluate.diagnose.out_dir}
       - plots/diagnose_ladder.png
-    metrics:
       - metrics/diagnose.json:
           cache: false
     plots:
@@ -158,7 +156,6 @@ stages:
           cache: false
       - ${evaluate.ablation.out_dir}
       - plots/ablation_success.png
-    metrics:
       - metrics/ablation.json:
           cache: false
     plots:

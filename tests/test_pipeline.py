@@ -284,7 +284,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     assert {"online.success.ehil.overall.rate", "offline.table3.test.hierarchy2_accuracy", "explain.prediction.methods.ehil.correct",
             "train_state.val_acc"} <= set(parent.data.metrics)
     assert not [k for k in parent.data.metrics if ".per_scene." in k]  # breakdowns stay on the stage's run
-    # One figure, one name: each figure `dvc metrics show` lists is on the pipeline's run by that name and value.
+    # One figure, one name: each headline figure of metrics/ is on the pipeline's run by that name and value.
     import math
 
     lab = {"ablation", "diagnose", "world_failure_modes"}
@@ -370,9 +370,9 @@ def test_a_multirun_of_two_jobs_gives_two_child_runs_under_one_parent(repro):
     assert {"online.adaptability.ehil.C2.rate", "online.adaptability.ehil.C5.rate"} <= set(ehil.data.metrics)
     assert ehil.data.metrics["online.adaptability.ehil.overall.trials"] == 2
     assert not any(k.startswith("online.adaptability.") for k in bc.data.metrics)
-    # one figure, one name: what `dvc metrics show` names online.success.ehil.seen.rate is that in a job
+    # one figure, one name: what `dvc metrics show` names online.success.ehil.overall.rate is that in a job
     in_dvc = dict(_leaves({"online": read_metrics("online", proj)}))
-    assert "online.success.ehil.seen.rate" in in_dvc and "online.success.ehil.seen.rate" in ehil.data.metrics
+    assert "online.success.ehil.overall.rate" in in_dvc and "online.success.ehil.seen.rate" in ehil.data.metrics
     assert {k for k in ehil.data.metrics if k.startswith("online.success.ehil.")} >= {
         k for k in in_dvc if k.startswith("online.success.ehil.")}
     # each job's run lasts as long as the job: they follow one another inside the sweep's run
@@ -458,38 +458,48 @@ def test_git_versions_the_metrics_so_dvc_compares_revisions(repro):
     commit = [r for r in json.loads(shown.stdout) if r["rev"] != "workspace"]
     assert len(commit) == 1, shown.stdout[:2000]
     online = commit[0]["data"]["metrics"]["metrics/online.json"]["data"]["online"]
-    assert online["success"]["ehil"]["overall"]["trials"] == 2  # the committed revision's own figures
+    committed = json.loads(run("git", "show", "HEAD:breakdowns/online.json").stdout)
+    assert online["success"]["ehil"]["overall"]["rate"] == committed["success"]["ehil"]["overall"]["rate"]
     assert "breakdowns/online.json" in tracked
 
 
-def test_metrics_hold_the_headline_and_breakdowns_the_rest(repro):
-    """`dvc metrics show` lists the headline figures (Table III, success by suite and method,
-    adaptability, manipulability, prediction), not per-scene breakdowns, sizes or checksums; the
-    whole documents are in breakdowns/, and `dvc exp show --drop/--keep` works on them."""
+def test_dvc_metrics_show_the_pipelines_headline_in_a_terminals_width(repro):
+    """`dvc metrics show` and `dvc exp show` list the pipeline's one metrics file, each method's
+    overall success (issue 37: 142 columns, 4,302 characters, were too many to read); every other
+    stage's figures are plain outputs in metrics/ (its headline, on the `dvc repro` run) and
+    breakdowns/ (the whole document), which `dvc metrics show <file>` reads. The README's
+    commands print at most 160 characters a line."""
     proj, env, run, dvc = repro
     shown = run(*dvc, "metrics", "show", "--json")
     assert shown.returncode == 0, shown.stderr
-    every = {f"{f}:{k}": v for f, d in json.loads(shown.stdout)[""]["data"].items() for k, v in _leaves(d["data"])}
-    lab = {"metrics/ablation.json", "metrics/diagnose.json", "metrics/world_failure_modes.json"}  # research/dvc.yaml's
-    flat = {k: v for k, v in every.items() if k.split(":")[0] not in lab}
-    methods = len(read_metrics("online", proj)["success"])
-    # The product's headline is about 146 columns whatever the bundle (Table III of every trained network, each
-    # training's figures) and 16 per method (3 methods: 194); every leaf, ~1,500.
-    assert len(flat) < 160 + 20 * methods, f"{len(flat)} metrics columns for {methods} methods"
-    ablated = len(read_metrics("ablation", proj)["success"])
-    assert ablated == 14 and len(every) - len(flat) < 40 + 2 * ablated  # the laboratory's few per method
-    breakdowns = {"per_scene", "per_scene_test", "per_scene_lambda", "ehil_per_scene", "ehil_per_shape", "grid",
-                  "perturbations", "bundle_files_sha256", "files", "failures", "spilled_by_cause_ml"}
-    assert not [k for k in flat if breakdowns & set(k.replace(":", ".").split("."))]
-    online = read_metrics("online", proj)
-    assert online["success"]["ehil"]["seen"] == {"rate": json.loads((proj / "breakdowns/online.json").read_text())[
-        "success"]["ehil"]["seen"]["rate"]}
-    assert set(online["adaptability"]["ehil"]["C2"]) == {"rate"}
+    files = json.loads(shown.stdout)[""]["data"]
+    assert list(files) == ["metrics/online.json"], list(files)
+    methods = read_metrics("online", proj)["success"]
+    every = dict(_leaves(files["metrics/online.json"]["data"]))
+    assert set(every) == {f"online.success.{m}.overall.rate" for m in methods}
     full = json.loads((proj / "breakdowns/online.json").read_text())
+    assert {m: every[f"online.success.{m}.overall.rate"] for m in methods} == {
+        m: full["success"][m]["overall"]["rate"] for m in methods}
     assert "per_scene" in full["success"]["ehil"] and "bundle_files_sha256" in full
-    keep = run(*dvc, "exp", "show", "--drop", ".*", "--keep", "online.success.ehil.overall.rate", "--csv")
-    assert keep.returncode == 0, keep.stderr
-    assert "online.success.ehil.overall.rate" in keep.stdout
+    assert set(full["adaptability"]["ehil"]["C2"]) >= {"rate", "successes", "trials", "ci95"}
+    stage = run(*dvc, "metrics", "show", "metrics/offline.json", "--json")  # a stage's own, by its path
+    assert stage.returncode == 0 and "hierarchy2_accuracy" in stage.stdout, stage.stderr
+    readme = (ROOT / "README.md").read_text()
+    for cmd in (["metrics", "show"], ["dag", "--md"], _readme_exp_show(readme)):
+        res = subprocess.run([*dvc, *cmd], cwd=proj, env={**env, "COLUMNS": "400"}, capture_output=True, text=True)
+        assert res.returncode == 0, (cmd, res.stderr)
+        widest = max(map(len, res.stdout.splitlines()))
+        assert widest <= 160, f"dvc {' '.join(cmd)}: {widest} characters wide"
+        if cmd[0] == "exp":
+            assert "Experiment" in res.stdout and "online.success.ehil.overall.rate" in res.stdout, res.stdout
+
+
+def _readme_exp_show(readme: str) -> list:
+    """The README's `dvc exp show` line, as arguments."""
+    import shlex
+
+    line = next(ln for ln in readme.splitlines() if ln.startswith("dvc exp show"))
+    return shlex.split(line.split("#")[0])[1:]
 
 
 def _leaves(d, prefix=""):

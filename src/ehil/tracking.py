@@ -124,8 +124,8 @@ def _select(doc, parts, out: dict) -> None:
 
 
 def write_metrics(stage: str, metrics: dict, json_default=None, headline=None) -> Path:
-    """``metrics/<stage>.json``, the stage's DVC metrics file: ``{"<stage>": figures}``, so that
-    a figure's name in `dvc metrics show` and `dvc exp show` is ``<stage>.<key>``
+    """``metrics/<stage>.json``, the stage's figures file: ``{"<stage>": figures}``, so that
+    a figure's name in `dvc metrics show <file>` and `dvc exp show` is ``<stage>.<key>``
     (``online.success.ehil.overall.rate``), the name it has in every MLflow run (``numbers``).
     With ``headline`` (dotted patterns, see ``select``) it holds only those figures, and the whole
     document goes to ``breakdowns/<stage>.json`` (per scene, per case, sizes, checksums: a
@@ -153,7 +153,7 @@ def read_metrics(stage: str, root: Path = Path(".")) -> dict:
 def numbers(metrics: dict, document: str | None = None) -> dict:
     """Every number in a nested metrics dict, flattened to MLflow metric names (a.b.c), under
     ``document`` where given: ``numbers(doc, "online")`` names ``online.success.ehil.overall.rate``,
-    as `dvc metrics show` names it. One figure, one name, in DVC and in every MLflow run."""
+    as DVC names it. One figure, one name, in DVC and in every MLflow run."""
     flat = flatten({document: metrics} if document else metrics)
     return {re.sub(r"[^\w./ -]", "_", k): float(v) for k, v in flat.items()
             if isinstance(v, (int, float)) and not isinstance(v, bool)}
