@@ -366,6 +366,7 @@ evaluate:
   - adaptability
   - manipulability
   - robustness
+  - drawn
   success:
     seen_scenes:
     - 17
@@ -426,6 +427,10 @@ evaluate:
       goal_ml: 90
     - scene: 34
       goal_ml: 130
+  drawn:
+    draw: report
+    scenes: 40
+    trials_per_scene: 4
   ablation:
     out_dir: data/ablation
     suites:
@@ -433,6 +438,14 @@ evaluate:
     - adaptability
     - lambda
     methods: null
+  rule_ablation:
+    out_dir: data/rule_ablation
+    method: ehil_fill_ends_pour
+    beside:
+    - ehil
+    draw: design
+    scenes: 40
+    trials_per_scene: 4
   lambda_ablation:
     lambdas:
     - 0.0

@@ -86,7 +86,7 @@ def main() -> None:
     if out.exists():
         shutil.rmtree(out)
     online_summary = {k: online[k] for k in ("success", "adaptability", "manipulability",
-                                             "robustness", "trials") if k in online}
+                                             "robustness", "drawn", "trials") if k in online}
     methods = list(dep.methods)
     extra = {"git_commit": git_commit(), "data_hash": data_hash(cfg), "profile": str(cfg.profile),
              "lambda_tuning": {k: tuning[k] for k in ("lambda", "episodes", "per_scene_helps")},

@@ -164,7 +164,67 @@ stages:
           x: rate
           y: case
 
+  rule_ablation:  # the shipped method with each rule left out, on the design draw, beside the paper's EHIL
+    wdir: ..
+    cmd: python pipelines/rule_ablation.py
+    deps:
+      - pipelines/rule_ablation.py
+      - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/policy
+      - src/ehil/deploy/__init__.py
+      - src/ehil/deploy/bundle.py
+      - src/ehil/deploy/export.py
+      - src/ehil/deploy/runtime.py
+      - src/ehil/rollout
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/online.py
+      - src/ehil/evaluation/lambda_tuning.py
+      - src/ehil/evaluation/rule_ablation.py
+      - conf/method  # the preset evaluate.rule_ablation.method names
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+      - ${train.out_dir}/action
+      - ${train.out_dir}/fill_dagger3  # the shipped preset's fill network
+      - ${train.out_dir}/lambda.json
+    params:
+      - method  # the shipped method's rules (conf/method/ehil_fill_ends_pour.yaml, as composed)
+      - world
+      - deploy.alpha_quantile
+      - evaluate
+      - data.ingest.resolution
+      - data.ingest.fps
+      - data.label.n_states
+    outs:
+      - breakdowns/rule_ablation.json:  # the whole document; metrics/rule_ablation.json holds its headline
+          cache: false
+      - ${evaluate.rule_ablation.out_dir}
+      - plots/rule_ablation.png
+      - plots/rule_ablation.csv:
+          cache: false
+      - metrics/rule_ablation.json:
+          cache: false
+
 plots:
   - ../plots/world_failure_modes.png
   - ../plots/diagnose_ladder.png
   - ../plots/ablation_success.png
+  - ../plots/rule_ablation.png

@@ -19,7 +19,7 @@ STAGES = ("episodes", "ingest", "ingest_target_view", "label", "train_phase", "t
           "train_state_target", "train_fill", "train_action", "train_bc", "evaluate_offline", "tune_lambda", "aggregate_fill",
           "train_fill_dagger", "aggregate_fill2", "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3",
           "evaluate_online", "export", "explain")
-RESEARCH = ("world_failure_modes", "ablation", "diagnose")  # the laboratory's pipeline, research/dvc.yaml
+RESEARCH = ("world_failure_modes", "ablation", "rule_ablation", "diagnose")  # the laboratory's pipeline, research/dvc.yaml
 METHOD_DOCUMENTS = ("success", "adaptability", "manipulability", "robustness")  # evaluate_online's figures per method
 
 
@@ -122,6 +122,12 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert not set(robust.seed) & set(trials[trials.suite != "robustness"].seed)
     for method in methods:
         assert online["robustness"][method]["camera_shift"]["per_scene"]["21"]["trials"] == 1
+    # scenes nobody designed for: the report draw's first scene (smoke: 1 pour), every method on its seed
+    drawn = trials[trials.suite == "drawn"]
+    assert sorted(drawn.method) == sorted(methods) and set(drawn.scene) == {2000} and drawn.seed.nunique() == 1
+    assert set(drawn.case) == {"report"} and not set(drawn.seed) & set(trials[trials.suite != "drawn"].seed)
+    for method in methods:
+        assert online["drawn"][method]["report"]["trials"] == 1 and online["drawn"][method]["per_shape"]
     traces = pd.read_parquet(proj / "data/online/traces.parquet")
     assert set(traces.trial_id) == set(trials.trial_id)
     assert list((proj / "data/online/videos").glob("*.mp4"))
@@ -193,6 +199,14 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     assert len(ablation["success"]) == 14 and ablation["lambda_ablation"]["0.3"]["trials"] == 1
     for m in online_doc["success"]:  # the product's methods: the same trials, the same outcomes
         assert ablation["success"][m]["overall"] == online_doc["success"][m]["overall"], m
+    # the rule ablation: the shipped method, each rule left out, the paper's EHIL, on the design draw alone
+    rules = json.loads((proj / "breakdowns/rule_ablation.json").read_text())
+    assert rules["draw"] == "design" and set(rules["methods"]) == {"ehil_fill_ends_pour", "ehil"}
+    shipped = yaml.safe_load((proj / "conf/method/ehil_fill_ends_pour.yaml").read_text())["rules"]
+    assert list(rules["rules"]) == list(shipped) and all(r["trials"] == 1 for r in rules["rules"].values())
+    ablated = pd.read_csv(proj / "data/rule_ablation/trials.csv")
+    assert set(ablated.scene) == {1000} and ablated.seed.nunique() == 1 and len(ablated) == len(shipped) + 2
+    assert not set(ablated.seed) & set(pd.read_csv(proj / "data/online/trials.csv").seed)
     ladder = yaml.safe_load((proj / "breakdowns/diagnose.json").read_text())
     rungs = ladder["rungs"]
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]

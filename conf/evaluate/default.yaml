@@ -4,7 +4,7 @@ out_dir: data/online
 workers: 2
 seed: 50000  # trial t of scene s uses world seed seed + 100 s + t; EHIL and BC get the same trials
 videos_per_suite: 1  # annotated videos of the first trials of each suite and method
-suites: [success, adaptability, manipulability, robustness]  # the product's; the lambda suite is the laboratory's
+suites: [success, adaptability, manipulability, robustness, drawn]  # the product's; the lambda suite is the laboratory's
 success:  # the paper's Table II: seen scenes 17-20, unseen 21-24
   seen_scenes: [17, 18, 19, 20]
   unseen_scenes: [21, 22, 23, 24]
@@ -28,10 +28,21 @@ manipulability:  # Table V: a goal volume below capacity, by s_goal, no retraini
     - {scene: 32, goal_ml: 110}
     - {scene: 34, goal_ml: 90}
     - {scene: 34, goal_ml: 130}
+drawn:  # issue 38: scenes nobody designed for, drawn from ehil/vocabulary/scenes.yaml's ranges (an id is its seed)
+  draw: report  # report: run only to report; design: the draw developers may look at (the laboratory's)
+  scenes: 40  # the draw's first scenes, ids first .. first + scenes - 1 of its band (report 2000-2999)
+  trials_per_scene: 4  # world seeds seed + 100 id + t: no trial of another draw or of the catalogue has one
 ablation:  # the laboratory's stage `ablation` (research/dvc.yaml): every method on the product's trials
   out_dir: data/ablation
   suites: [success, adaptability, lambda]
   methods: null  # null: the paper's and every preset of conf/method (ehil.policy.methods.known_methods)
+rule_ablation:  # the laboratory's stage rule_ablation (research/dvc.yaml): each of the method's rules left out in turn
+  out_dir: data/rule_ablation
+  method: ehil_fill_ends_pour
+  beside: [ehil]  # on the same trials: the paper's EHIL
+  draw: design  # rules are chosen on what developers may look at: never the report draw
+  scenes: 40
+  trials_per_scene: 4
 lambda_ablation:  # closed-loop success against lambda (EHIL), in the laboratory's stage ablation
   lambdas: [0.0, 0.1, 0.2, 0.3, 0.4]
   scenes: [21, 22, 23, 24]

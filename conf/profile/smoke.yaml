@@ -75,6 +75,12 @@ evaluate:
     scenes: [21]
     perturbations: [camera_shift]
     trials_per_case: 1
+  drawn:
+    scenes: 1
+    trials_per_scene: 1
+  rule_ablation:
+    scenes: 1
+    trials_per_scene: 1
 explain:
   prediction:
     rehearsals: 3

@@ -36,6 +36,7 @@ from ehil.rollout.trial import Trial, mid_state_ml, run_trial, topped_up, write_
 from ehil.sim.scenes import get_scene
 from ehil.sim.world import SPILL_CAUSES, Perturbations, PhysicsConfig
 from ehil.vocabulary import CAMERA_RESOLUTION
+from ehil.vocabulary.scenes import draws
 
 FAILURE_KINDS = (*SPILL_CAUSES, "underfill")
 
@@ -51,7 +52,7 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, mid - half), min(1.0, mid + half))
 
 
-SUITES = ("success", "adaptability", "manipulability", "lambda", "robustness")
+SUITES = ("success", "adaptability", "manipulability", "lambda", "robustness", "drawn")
 
 
 def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> list[Trial]:
@@ -120,7 +121,28 @@ def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> lis
                     for method in methods:
                         add(Trial("robustness", str(name), int(scene), seed(scene, 80 + i), method,
                                   perturbations=(str(name),)))
+    d = ev.get("drawn")
+    if d is not None:  # scenes nobody designed for: the draw's first scenes, every method on the same trials
+        for scene in drawn_scene_ids(d):
+            for i in range(int(d.trials_per_scene)):
+                for method in methods:
+                    add(Trial("drawn", str(d.draw), scene, seed(scene, i), method))
     return trials
+
+
+def drawn_scene_ids(d) -> list[int]:
+    """The scene ids of ``evaluate.drawn`` (or the laboratory's design draw): the first ``scenes``
+    of the draw's band (ehil/vocabulary/scenes.yaml), refused when they would leave it."""
+    bands = draws()
+    if str(d.draw) not in bands:
+        raise ValueError(f"evaluate.drawn.draw: {d.draw!r}; the draws are {', '.join(bands)} (ehil/vocabulary/scenes.yaml)")
+    band, n = bands[str(d.draw)], int(d.scenes)
+    if not 0 < n <= len(band):
+        raise ValueError(f"evaluate.drawn.scenes: {n}; 1-{len(band)} (the {d.draw} draw's band {band.start}-{band.stop - 1})")
+    if not 0 < int(d.trials_per_scene) <= 100:
+        raise ValueError(f"evaluate.drawn.trials_per_scene: {d.trials_per_scene}; 1-100 (world seeds seed + 100 id + t "
+                         "stay below the next scene's)")
+    return list(band[:n])
 
 
 # --- parallel execution ---------------------------------------------------------------------
@@ -209,7 +231,7 @@ def method_figures(summary: dict, method: str) -> dict:
     """One method's part of a ``summarise`` document, named as in the whole document
     (``success.<method>.seen.rate``, ``adaptability.<method>.C2.rate``): what a per-method MLflow
     run carries, evaluate_online's child runs and a sweep's jobs alike."""
-    return {k: {method: summary[k][method]} for k in ("success", "adaptability", "manipulability", "robustness")
+    return {k: {method: summary[k][method]} for k in ("success", "adaptability", "manipulability", "robustness", "drawn")
             if method in summary.get(k, {})}
 
 
@@ -247,6 +269,13 @@ def summarise(records: pd.DataFrame) -> dict:
                           "per_scene": {str(sc): rate(q) for sc, q in h.groupby("scene")}} for c, h in g.groupby("case")},
                    "overall": rate(g)}
             for meth, g in r.groupby("method")}
+    d = by("drawn")
+    if len(d):
+        out["drawn"] = {  # per method: the draw (the case) over all its scenes, per shape and per scene
+            meth: {**{c: rate(h) for c, h in g.groupby("case")}, "overall": rate(g), "failures": failure_counts(g),
+                   "per_shape": {sh: rate(h) for sh, h in g.groupby(g.scene.map(lambda s: get_scene(int(s)).shape))},
+                   "per_scene": {str(sc): rate(h) for sc, h in g.groupby("scene")}}
+            for meth, g in d.groupby("method")}
     out["trials"] = int(len(records))
     return out
 
@@ -279,7 +308,8 @@ def plot_success(records: pd.DataFrame, out: Path) -> Path:
     fig = plt.figure(figsize=(14, 7.2))
     grid = fig.add_gridspec(2, 2, width_ratios=[1.6, 1], height_ratios=[1, 1])
     lam = "lambda" in set(table.suite)  # the laboratory's suite: beside the success suite where it ran
-    panels = ((fig.add_subplot(grid[0, 0] if lam else grid[0, :]), ["success"], "success (Table II)"),
+    panels = ((fig.add_subplot(grid[0, 0] if lam else grid[0, :]), ["success", "drawn"],
+               "success (Table II) + scenes drawn, never designed on (report)"),
               *(((fig.add_subplot(grid[0, 1]), ["lambda"], "EHIL success vs lambda"),) if lam else ()),
               (fig.add_subplot(grid[1, :]), ["adaptability", "manipulability", "robustness"],
                "adaptability (Table IV) + manipulability (Table V) + robustness (lighting, camera pose)"))

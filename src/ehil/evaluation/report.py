@@ -43,9 +43,10 @@ def headline_table(root: Path) -> str:
     online = json.loads((root / "breakdowns" / "online.json").read_text())
     offline = read_metrics("offline", root)["table3"]["test"]
     methods = list(online["success"])
+    drawn = "drawn" in online
     head = ("| method | seen 17-20 | unseen 21-24 | overall | adaptability (Table IV) | goal volumes (Table V) "
-            "| camera moved, lighting |")
-    rows = [head, "|" + "---|" * 7]
+            "| camera moved, lighting |" + (" drawn scenes (report draw) |" if drawn else ""))
+    rows = [head, "|" + "---|" * (8 if drawn else 7)]
     for m in methods:
         s = online["success"][m]
         adapt = _cases(online.get("adaptability", {}).get(m, {}))
@@ -56,11 +57,12 @@ def headline_table(root: Path) -> str:
         rob = online.get("robustness", {}).get(m, {})
         robust = ", ".join(_cases({k: rob[k]}) for k in ("camera_shift", "lighting") if k in rob) or "-"
         rows.append(f"| {NAMES.get(m, m)} | {_cell(s['seen'])} | {_cell(s['unseen'])} | {_cell(s['overall'])} "
-                    f"| {adapt} | {goal} | {robust} |")
+                    f"| {adapt} | {goal} | {robust} |" + (f" {_cell(online['drawn'].get(m, {}).get('overall'))} |"
+                                                           if drawn else ""))
     for m, p in PAPER.items():
         cell = lambda k: f"{p[k][0]}/{p[k][1]} = {p[k][0] / p[k][1]:.2f}"  # noqa: E731
         rows.append(f"| paper: {NAMES[m].removeprefix('the paper' + chr(39) + 's ')} (its rig) | {cell('seen')} "
-                    f"| {cell('unseen')} | {cell('overall')} | | | |")
+                    f"| {cell('unseen')} | {cell('overall')} | | | |" + (" |" if drawn else ""))
     trials = online["success"][methods[0]]["overall"]["trials"]
     note = (f"\nClosed loop in the pouring world, every method on the same {trials} success trials (95 % Wilson "
             f"intervals). Table III on the test split: F1 {100 * offline['hierarchy1_accuracy']:.1f} % (paper: "

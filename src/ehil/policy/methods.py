@@ -546,7 +546,18 @@ def configure(cfg) -> Method:
 
     method = method_from_config(to_dict(cfg.method))
     if isinstance(method, FillPacedEhil):
-        _CONFIGURED[method.name] = method
+        use(method)
+    return method
+
+
+def use(method: "FillPacedEhil") -> "FillPacedEhil":
+    """Make ``method`` the one its name means in this process (a run's configured preset, or a
+    variant the laboratory builds, e.g. a rule left out): trial planning, export and the bundle's
+    manifest then carry its settings, and workers build it from the manifest."""
+    if not isinstance(method, FillPacedEhil):
+        raise TypeError(f"method {getattr(method, 'name', method)!r}: only a fill-paced EHIL is configured; "
+                        "the paper's methods are registered")
+    _CONFIGURED[method.name] = method
     return method
 
 

@@ -25,6 +25,18 @@ DRINK_COLORS = {
     "brown": (35, 75, 130), "green": (80, 150, 95), "orange": (30, 135, 235), "black": (22, 24, 30),
     "milk": (235, 240, 245),
 }
+
+
+def bgr(color: str, named: dict) -> tuple[int, int, int]:
+    """A scene's colour as OpenCV draws it: a catalogue name (``named``) or a drawn scene's "#rrggbb"."""
+    if color.startswith("#") and len(color) == 7:
+        r, g, b = (int(color[i:i + 2], 16) for i in (1, 3, 5))
+        return (b, g, r)
+    if color not in named:
+        raise ValueError(f"colour {color!r}: neither a catalogue colour ({', '.join(named)}) nor #rrggbb")
+    return named[color]
+
+
 # The camera sees this window of the camera plane (metres): 4:3 like the paper's 640x480.
 VIEW_X = (-0.16, 0.10)
 VIEW_Y = (-0.015, 0.18)
@@ -64,8 +76,8 @@ class Renderer:
         self.affine = cam @ np.vstack([base, [0, 0, 1]])
         self.px_per_m = self.scale * zoom
         scene = world.scene
-        self.container_color = CONTAINER_COLORS[scene.color]
-        self.drink_color = DRINK_COLORS[scene.drink_color]
+        self.container_color = bgr(scene.color, CONTAINER_COLORS)
+        self.drink_color = bgr(scene.drink_color, DRINK_COLORS)
         self.cup_color = (215, 205, 195)
         self.static = self._draw_static()
         # Sensor noise: a seeded bank of noise images, cut at a random offset per frame (cheaper than

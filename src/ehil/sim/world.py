@@ -198,6 +198,8 @@ class PouringWorld:
         cap = self.target.capacity
         if self.options.source_ml is not None:
             source = self.options.source_ml * ML
+        elif self.scene.source_ratio is not None:  # a drawn scene fixes its source's fill
+            source = cap * self.scene.source_ratio
         else:
             source = cap * self.rng.uniform(1.5, 1.8)
         self.source = min(source, 0.92 * self.cup.capacity)

@@ -1,4 +1,5 @@
-"""The scene catalogue: the paper's 34 scenes (Tables I and II) as ``scenes.yaml`` lists them.
+"""The scene catalogue: the paper's 34 scenes (Tables I and II) as ``scenes.yaml`` lists them,
+and the draws (``draws``: each a band of ids) whose scenes are drawn from the stated ``ranges``.
 
 Plain entries (ids, containers' shape and size in cm, drinks): what a rig's recordings name
 in ``meta.json``. The simulator builds its geometry from them (``ehil.sim.scenes``).
@@ -13,11 +14,15 @@ import yaml
 
 
 @lru_cache(maxsize=1)
+def _document() -> dict:
+    return yaml.safe_load(resources.files("ehil.vocabulary").joinpath("scenes.yaml").read_text())
+
+
+@lru_cache(maxsize=1)
 def catalogue() -> dict[int, dict]:
     """id -> the scene's entry in scenes.yaml (capacity_ml, written there for readers, left out)."""
-    text = resources.files("ehil.vocabulary").joinpath("scenes.yaml").read_text()
     entries = {}
-    for e in yaml.safe_load(text)["scenes"]:
+    for e in _document()["scenes"]:
         e = dict(e)
         e.pop("capacity_ml", None)  # derived from the dimensions
         entries[int(e["id"])] = e
@@ -27,3 +32,18 @@ def catalogue() -> dict[int, dict]:
 def scene_ids() -> list[int]:
     """The known scene ids (what the episode validator accepts)."""
     return sorted(catalogue())
+
+
+def draws() -> dict[str, range]:
+    """Each draw's band of scene ids (``design``: developers may look; ``report``: run only to report)."""
+    return {name: range(int(b["first"]), int(b["last"]) + 1) for name, b in _document()["draws"].items()}
+
+
+def draw_of(scene_id: int) -> str | None:
+    """The draw whose band holds ``scene_id``; None for a catalogue scene (or an unknown id)."""
+    return next((name for name, band in draws().items() if int(scene_id) in band), None)
+
+
+def ranges() -> dict:
+    """What a drawn scene's parameters are drawn from (scenes.yaml's ``ranges``)."""
+    return _document()["ranges"]

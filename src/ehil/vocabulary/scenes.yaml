@@ -37,3 +37,34 @@ scenes:
   - {id: 32, split: unseen, shape: cone, size: medium, color: blue, drink: coffee, drink_color: brown, dims_cm: {r_bottom: 2.0, r_top: 3.45, height: 5.43}, capacity_ml: 129.7}
   - {id: 33, split: unseen, shape: bowl, size: small, color: green, drink: juice, drink_color: orange, dims_cm: {rim_radius: 4.68, height: 2.46}, capacity_ml: 92.4}
   - {id: 34, split: unseen, shape: cylinder, size: big, color: yellow, drink: tea, drink_color: orange, dims_cm: {radius: 2.95, height: 5.49}, capacity_ml: 150.1}
+
+# Scenes drawn, not listed (issue 38): a drawn scene's id is the seed its parameters are drawn
+# from, so a worker, a trace and a report name it by its id alone. Ids of a draw lie in its band;
+# the design draw is what developers may look at and tune on, the report draw is run only to
+# report. The bands are disjoint, so no design trial shares a scene, a draw seed or a world seed
+# (seed + 100 id + i, i < 100) with a report trial or with a catalogue scene's trial.
+draws:
+  design: {first: 1000, last: 1999}
+  report: {first: 2000, last: 2999}
+# The ranges each parameter is drawn from, uniform. Each covers Tables I and II (the catalogue's
+# range in the comment) and exceeds it by about a third of its width or more on each side, as a
+# user's own containers would: the paper's 34 are one lab's crockery.
+ranges:
+  shapes: [bowl, cone, cylinder]  # the three shapes of Tables I and II, equally likely
+  dims_cm:
+    bowl: {rim_radius: [3.8, 5.2], height: [2.0, 3.2]}  # catalogue 4.30-4.70, 2.36-2.63
+    cone: {r_bottom: [1.6, 2.4], r_top: [3.0, 4.0], height: [4.2, 6.0]}  # 1.90-2.08, 3.37-3.59, 4.79-5.43
+    cylinder: {radius: [2.6, 4.0], height: [4.8, 7.0]}  # 2.95-3.63, 5.49-6.26
+  # Container colour in HSV (OpenCV's scale: hue 0-179, saturation and value 0-255): every hue, from
+  # greyish to vivid, from near black to near white (the catalogue's eight colours lie inside).
+  container_hsv: {hue: [0, 179], saturation: [0, 230], value: [35, 240]}
+  # The drink, its colour around the drink's usual one (BGR, as the renderer draws): each channel
+  # drawn within +-jitter of the base. Milk is beyond the paper's drinks (coffee, tea, juice).
+  drinks:
+    coffee: {bgr: [30, 60, 100], jitter: 25}
+    tea: {bgr: [60, 140, 150], jitter: 45}
+    juice: {bgr: [30, 130, 230], jitter: 30}
+    milk: {bgr: [232, 238, 242], jitter: 10}
+  # Drink in the source cup as a multiple of the target's capacity (the world caps it at 92 % of the
+  # cup): the catalogue's scenes draw 1.5-1.8 per trial; a drawn scene fixes its own.
+  source_ratio: [1.2, 2.2]

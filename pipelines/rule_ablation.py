@@ -1,0 +1,59 @@
+"""DVC stage `rule_ablation` (the laboratory's, research/dvc.yaml): the fewest rules that pour.
+The method (evaluate.rule_ablation.method, the shipped preset) with each of its rules left out in
+turn, every variant on the same trials of the design draw, beside the method and the paper's EHIL;
+what leaving each rule out costs, with its paired 95 % interval, and whether to keep it."""
+
+import sys
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+from ehil.config import load_params, paths
+from ehil.evaluation.online import evaluate_models, plan_trials, summarise
+from ehil.evaluation.rule_ablation import ablation_table, leave_one_out, plot_ablation, rule_costs
+from ehil.policy.methods import configure, networks_of
+from ehil.tracking import digest_files, publish
+from ehil.vocabulary import model_path
+
+# metrics/rule_ablation.json (`dvc metrics show metrics/rule_ablation.json`); per scene and failures in
+# breakdowns/rule_ablation.json.
+HEADLINE = ("methods.*.rate", "rules.*.rate", "rules.*.cost.drop", "rules.*.keep")
+
+
+def main() -> None:
+    cfg = load_params(overrides=sys.argv[1:])
+    configure(cfg)  # the config's method (with a run's overrides) in place of its preset file
+    p, a = paths(cfg), cfg.evaluate.rule_ablation
+    if str(a.draw) == "report":
+        raise SystemExit("evaluate.rule_ablation.draw: report; rules are chosen on the design draw, the report "
+                         "draw is run only to report (issue 38)")
+    variants = leave_one_out(str(a.method))
+    methods = [str(a.method), *(v.name for v, _ in variants.values()), *map(str, a.beside)]
+    ev = OmegaConf.merge(cfg.evaluate, {"drawn": {"draw": a.draw, "scenes": a.scenes,
+                                                  "trials_per_scene": a.trials_per_scene}, "videos_per_suite": 0})
+    trials = plan_trials(ev, int(cfg.data.label.n_states), suites=("drawn",), methods=methods)
+    out = Path(a.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    records, _, files = evaluate_models(cfg, p["models"], p["labels"], trials, methods)
+    records.to_csv(out / "trials.csv", index=False)
+    drawn = summarise(records)["drawn"]
+    summary = {"draw": str(a.draw), "scenes": int(a.scenes), "trials_per_scene": int(a.trials_per_scene),
+               "methods": {m: drawn[m]["overall"] for m in (str(a.method), *map(str, a.beside))},
+               "rules": rule_costs(records, str(a.method), variants),
+               "per_scene": {m: drawn[m]["per_scene"] for m in methods}, "failures": {m: drawn[m]["failures"] for m in methods},
+               "bundle_files_sha256": files}
+    plots = Path("plots")
+    table = ablation_table(summary)
+    table.to_csv(plots / "rule_ablation.csv", index=False)
+    plot_ablation(table, plots / "rule_ablation.png")
+    publish("rule_ablation", cfg, summary, headline=HEADLINE, logged=HEADLINE,
+            data_hash=digest_files([model_path(p["models"], k) for k in networks_of(methods)]),
+            artifacts=[out / "trials.csv", plots / "rule_ablation.png", plots / "rule_ablation.csv"])
+    for r in table.itertuples():
+        what = f"without {r.left_out}" if r.left_out else r.method
+        cost = f"  cost {r.cost:+.3f} [{r.cost_low:+.3f}, {r.cost_high:+.3f}] {r.keep}" if r.left_out else ""
+        print(f"{what:32s} {r.successes}/{r.trials} = {r.rate:.2f} [{r.ci95_low:.2f}, {r.ci95_high:.2f}]{cost}")
+
+
+if __name__ == "__main__":
+    main()
