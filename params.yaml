@@ -470,8 +470,13 @@ evaluate:
     - 23
     - 24
     perturbations:
+    - none
     - lighting
     - camera_shift
+    - mjpeg
+    - auto_exposure
+    - sensor_noise
+    - frame_delay
     trials_per_case: 5
   diagnose:
     out_dir: data/diagnose

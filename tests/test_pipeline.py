@@ -115,13 +115,16 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert set(online["adaptability"]) == set(methods) - {"bc"}  # with a graph
     assert set(online["adaptability"]["ehil"]) == {"C2", "C5"} and "lambda_ablation" not in online  # the laboratory's
     assert online["manipulability"]["ehil"]["28-90ml"]["goal_ml"] == 90
-    # robustness: the smoke profile's scene 21 with the camera moved, every method on the same world seed
+    # robustness: the smoke profile's scene 21 undisturbed, with the camera moved and with a late frame,
+    # every method on the same world seed
     robust = trials[trials.suite == "robustness"]
-    assert sorted(robust.method) == sorted(methods) and robust.seed.nunique() == 1
-    assert set(robust.perturbations) == {"camera_shift"} and set(robust.scene) == {21}
+    assert sorted(robust.method) == sorted(methods * 3) and robust.seed.nunique() == 1
+    assert set(robust.case) == {"none", "camera_shift", "frame_delay"} and set(robust.scene) == {21}
+    assert set(robust[robust.case == "none"].perturbations.fillna("")) == {""}
     assert not set(robust.seed) & set(trials[trials.suite != "robustness"].seed)
     for method in methods:
-        assert online["robustness"][method]["camera_shift"]["per_scene"]["21"]["trials"] == 1
+        for case in ("none", "camera_shift", "frame_delay"):
+            assert online["robustness"][method][case]["per_scene"]["21"]["trials"] == 1
     # scenes nobody designed for: the report draw's first scene (smoke: 1 pour), every method on its seed
     drawn = trials[trials.suite == "drawn"]
     assert sorted(drawn.method) == sorted(methods) and set(drawn.scene) == {2000} and drawn.seed.nunique() == 1

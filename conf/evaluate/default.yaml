@@ -49,9 +49,12 @@ lambda_ablation:  # closed-loop success against lambda (EHIL), in the laboratory
   trials_per_scene: 2
 robustness:  # beyond the paper: the success suite's scenes under what no recording has (ehil.sim.render):
   # lighting: its level x0.6 or x1.35 on top of the usual 0.85-1.12, its colour's spread 0.12 instead of 0.04;
-  # camera_shift: the camera moved 1.5-2.5 cm sideways, turned 3-5 degrees and zoomed out to 0.85-0.92
+  # camera_shift: the camera moved 1.5-2.5 cm sideways, turned 3-5 degrees and zoomed out to 0.85-0.92;
+  # a real camera's pipeline (issue 38): mjpeg (JPEG quality 30-50 each frame), auto_exposure (brightness
+  # x (1 +- 0.10-0.20), a 2-5 s sine), sensor_noise (2-3 times the usual noise), frame_delay (1-2 steps late);
+  # none: the same seeds undisturbed, what each case is read against
   scenes: [17, 18, 19, 20, 21, 22, 23, 24]
-  perturbations: [lighting, camera_shift]  # each a case; any of ehil.sim.world.Perturbations' names
+  perturbations: [none, lighting, camera_shift, mjpeg, auto_exposure, sensor_noise, frame_delay]
   trials_per_case: 5  # per scene and perturbation (1-20): world seeds seed + 100 s + 80 + t
 diagnose:  # stage diagnose: the ladder on the success suite's trials (operator, oracle EHIL rungs, EHIL, BC)
   out_dir: data/diagnose

@@ -73,7 +73,7 @@ evaluate:
     trials_per_scene: 1
   robustness:
     scenes: [21]
-    perturbations: [camera_shift]
+    perturbations: [none, camera_shift, frame_delay]
     trials_per_case: 1
   drawn:
     scenes: 1

@@ -52,6 +52,7 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, mid - half), min(1.0, mid + half))
 
 
+UNDISTURBED = "none"  # the robustness suite's case of its own seeds with no perturbation
 SUITES = ("success", "adaptability", "manipulability", "lambda", "robustness", "drawn")
 
 
@@ -111,16 +112,17 @@ def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> lis
         if not 0 < int(r.trials_per_case) <= 20:
             raise ValueError(f"evaluate.robustness.trials_per_case: {r.trials_per_case}; 1-20 "
                              "(world seeds seed + 100 s + 80 + t stay below the next scene's)")
-        for name in r.perturbations:
+        for name in r.perturbations:  # "none": the same seeds undisturbed, what each case is read against
+            names = () if str(name) == UNDISTURBED else (str(name),)
             try:  # an unknown name fails here, before any trial runs
-                Perturbations.from_names([name])
+                Perturbations.from_names(names)
             except ValueError as e:
-                raise ValueError(f"evaluate.robustness.perturbations: {e}") from None
+                raise ValueError(f"evaluate.robustness.perturbations: {e} (or {UNDISTURBED!r})") from None
             for scene in r.scenes:
                 for i in range(int(r.trials_per_case)):
                     for method in methods:
                         add(Trial("robustness", str(name), int(scene), seed(scene, 80 + i), method,
-                                  perturbations=(str(name),)))
+                                  perturbations=names))
     d = ev.get("drawn")
     if d is not None:  # scenes nobody designed for: the draw's first scenes, every method on the same trials
         for scene in drawn_scene_ids(d):

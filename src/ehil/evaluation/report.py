@@ -18,6 +18,7 @@ BEGIN, END = "<!-- results:begin (python -m ehil.evaluation.report --write READM
 # The paper's Table II (100 trials each, 50 seen and 50 unseen) and its Table III, for comparison.
 PAPER = {"ehil": {"seen": (48, 50), "unseen": (44, 50), "overall": (92, 100)},
          "bc": {"seen": (35, 50), "unseen": (24, 50), "overall": (59, 100)}}
+CAMERA_PIPELINE = ("mjpeg", "auto_exposure", "sensor_noise", "frame_delay")  # ehil.sim.world.Perturbations
 NAMES = {"ehil": "the paper's EHIL", "bc": "the paper's BC (ResNet)", "ehil_fill_ends_pour": "shipped: fill-paced EHIL"}
 
 
@@ -45,7 +46,7 @@ def headline_table(root: Path) -> str:
     methods = list(online["success"])
     drawn = "drawn" in online
     head = ("| method | seen 17-20 | unseen 21-24 | overall | adaptability (Table IV) | goal volumes (Table V) "
-            "| camera moved, lighting |" + (" drawn scenes (report draw) |" if drawn else ""))
+            "| camera moved, lighting; camera pipeline: MJPEG, exposure, noise, late frame |" + (" drawn scenes (report draw) |" if drawn else ""))
     rows = [head, "|" + "---|" * (8 if drawn else 7)]
     for m in methods:
         s = online["success"][m]
@@ -56,6 +57,10 @@ def headline_table(root: Path) -> str:
             goal = f"takes none ({goal} by chance)"
         rob = online.get("robustness", {}).get(m, {})
         robust = ", ".join(_cases({k: rob[k]}) for k in ("camera_shift", "lighting") if k in rob) or "-"
+        pipe = ", ".join(_cases({k: rob[k]}) for k in CAMERA_PIPELINE if k in rob)
+        if pipe:
+            robust += f"; camera pipeline {pipe} (undisturbed {_cases({'none': rob['none']})})" if "none" in rob else \
+                f"; camera pipeline {pipe}"
         rows.append(f"| {NAMES.get(m, m)} | {_cell(s['seen'])} | {_cell(s['unseen'])} | {_cell(s['overall'])} "
                     f"| {adapt} | {goal} | {robust} |" + (f" {_cell(online['drawn'].get(m, {}).get('overall'))} |"
                                                            if drawn else ""))

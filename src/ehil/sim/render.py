@@ -48,6 +48,12 @@ ONE = 1 << SHIFT
 # g d^2 / 3 nu, about 0.3 m/s); draw the run-off that long after the overflow stops.
 OVERFLOW_DRAIN_S = 0.3
 VISIBLE_PUDDLE_ML = 0.02  # a smaller wet spot is under a millimetre across
+# A real camera's pipeline (issue 38), each drawn per episode from these ranges when switched on:
+MJPEG_QUALITY = (30, 50)  # a USB camera's MJPEG at 640x480 and 30 fps runs at libjpeg quality 30-60 over USB 2
+EXPOSURE_SWING = (0.10, 0.20)  # auto-exposure hunting: brightness x (1 +- this), a sine ...
+EXPOSURE_PERIOD_S = (2.0, 5.0)  # ... of this period (a webcam's AE settles in seconds, not frames)
+NOISE_FACTOR = (2.0, 3.0)  # sensor noise this many times the episode's usual (1.5-4 levels): gain in dim light
+FRAME_DELAY_STEPS = (1, 2)  # the frame the controller gets is 1-2 steps (40-80 ms) old: exposure, USB, decode
 
 
 class Renderer:
@@ -95,6 +101,22 @@ class Renderer:
         self.occluder_start = rng.uniform(2.5, 5.0)
         # A puddle is not a perfect circle: each gets a seeded outline (two harmonics) and a sheen.
         self.puddle_shapes = rng.uniform(-1.0, 1.0, (16, 4))
+        self._pipeline(rng, pert)
+
+    def _pipeline(self, rng, pert) -> None:
+        """The camera pipeline's degradations (``MJPEG_QUALITY`` ...), drawn after everything else and
+        only when switched on, so an undisturbed frame of the same seed is the same picture."""
+        self.jpeg_quality = int(rng.integers(MJPEG_QUALITY[0], MJPEG_QUALITY[1] + 1)) if pert.mjpeg else None
+        self.exposure = ((float(rng.uniform(*EXPOSURE_SWING)), float(rng.uniform(*EXPOSURE_PERIOD_S)),
+                          float(rng.uniform(0.0, 2 * math.pi))) if pert.auto_exposure else None)
+        self.extra_noise = None
+        if pert.sensor_noise:
+            sigma = self.noise_sigma * (float(rng.uniform(*NOISE_FACTOR)) ** 2 - 1.0) ** 0.5  # the two add in quadrature
+            gen = np.random.default_rng(rng.integers(1 << 63))
+            self.extra_noise = (gen, np.round(gen.normal(0.0, sigma, (4, self.h + NOISE_PAD, self.w + NOISE_PAD, 3)))
+                                .astype(np.int16))
+        self.delay = int(rng.integers(FRAME_DELAY_STEPS[0], FRAME_DELAY_STEPS[1] + 1)) if pert.frame_delay else 0
+        self.delayed: list[np.ndarray] = []
 
     # --- helpers ---------------------------------------------------------------------
     def px(self, pts) -> np.ndarray:
@@ -333,9 +355,25 @@ class Renderer:
 
     def _camera(self, img) -> np.ndarray:
         lit = cv2.LUT(img, self.lighting_lut)  # lighting level and colour, saturating (cv2.multiply's)
+        if self.exposure is not None:  # auto-exposure hunting: the whole frame brighter, then darker
+            swing, period, phase = self.exposure
+            lit = cv2.convertScaleAbs(lit, alpha=1.0 + swing * math.sin(2 * math.pi * self.world.t / period + phase))
         k, dy, dx = self.noise_rng.integers(0, (4, NOISE_PAD, NOISE_PAD))
         noise = self.noise_bank[k, dy:dy + self.h, dx:dx + self.w]
-        return cv2.add(lit, noise, dtype=cv2.CV_8U)
+        frame = cv2.add(lit, noise, dtype=cv2.CV_8U)
+        if self.extra_noise is not None:
+            gen, bank = self.extra_noise
+            k, dy, dx = gen.integers(0, (4, NOISE_PAD, NOISE_PAD))
+            frame = cv2.add(frame, bank[k, dy:dy + self.h, dx:dx + self.w], dtype=cv2.CV_8U)
+        if self.jpeg_quality is not None:  # compressed on the camera, decoded on the host
+            ok, data = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
+            frame = cv2.imdecode(data, cv2.IMREAD_COLOR)
+        if self.delay:  # the controller gets the frame taken `delay` steps ago (the first, until there is one)
+            self.delayed.append(frame)
+            if len(self.delayed) > self.delay + 1:
+                self.delayed.pop(0)
+            frame = self.delayed[0]
+        return frame
 
 
 def ellipse(r: float, y: float, n: int = 28) -> np.ndarray:

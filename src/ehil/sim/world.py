@@ -70,7 +70,8 @@ class Addition:
 
 @dataclass(frozen=True)
 class Perturbations:
-    """Switchable disturbances of the paper's robustness experiments (all off by default)."""
+    """Switchable disturbances of the paper's robustness experiments and of a real camera's pipeline
+    (all off by default)."""
 
     hand: bool = False  # a hand entering the view
     stirring_stick: bool = False
@@ -78,6 +79,11 @@ class Perturbations:
     occluder: bool = False  # a large container occluding the view
     camera_shift: bool = False  # a changed camera pose
     lighting: bool = False  # changed lighting
+    # The camera pipeline a real rig's frames come through (issue 38; ehil.sim.render, docs/world.md):
+    mjpeg: bool = False  # each frame JPEG-compressed, as a USB camera's MJPEG stream
+    auto_exposure: bool = False  # the exposure hunting: brightness swinging slowly
+    sensor_noise: bool = False  # a small sensor in dim light: noise 2-3 times the usual
+    frame_delay: bool = False  # the frame arrives one or two steps late
 
     @classmethod
     def from_names(cls, names) -> "Perturbations":
