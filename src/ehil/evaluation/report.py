@@ -72,6 +72,10 @@ def headline_table(root: Path) -> str:
     note = (f"\nClosed loop in the pouring world, every method on the same {trials} success trials (95 % Wilson "
             f"intervals). Table III on the test split: F1 {100 * offline['hierarchy1_accuracy']:.1f} % (paper: "
             f"more than 98 %), F2 {100 * offline['hierarchy2_accuracy']:.1f} % (paper 91.09 %).")
+    if drawn:
+        n = online["drawn"][methods[0]]["overall"]["trials"]
+        note += (f" Drawn scenes: {n} trials of the report draw, scenes drawn from stated ranges that no design "
+                 "step saw (docs/world.md).")
     return "\n".join(rows) + "\n" + note
 
 
