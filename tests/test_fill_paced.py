@@ -331,6 +331,8 @@ PRESETS = {
     "ehil_fill_tilt_back": ("fill_dagger3", ("reckoned_stop", "lead_stop", "stall_stop", *PAPERS, "tilt_back")),
     "ehil_fill_stream_tilt": ("fill_dagger3", ORDER),
     "ehil_fill_ends_pour": ("fill_dagger3", ORDER),
+    "ehil_fill_kept_rules": ("fill_dagger3", ("reckoned_stop", "hold_back_f1", "state_from_fill", "fill_stop",
+                                              "slowing_onset")),
 }
 
 

@@ -199,7 +199,7 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     # the ablation: every method on the product's success trials, and the paper's EHIL against lambda
     ablation = json.loads((proj / "breakdowns/ablation.json").read_text())
     online_doc = json.loads((proj / "breakdowns/online.json").read_text())
-    assert len(ablation["success"]) == 14 and ablation["lambda_ablation"]["0.3"]["trials"] == 1
+    assert len(ablation["success"]) == 15 and ablation["lambda_ablation"]["0.3"]["trials"] == 1
     for m in online_doc["success"]:  # the product's methods: the same trials, the same outcomes
         assert ablation["success"][m]["overall"] == online_doc["success"][m]["overall"], m
     # the rule ablation: the shipped method, each rule left out, the paper's EHIL, on the design draw alone
