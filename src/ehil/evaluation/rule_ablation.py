@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ehil.evaluation.online import rate
+from ehil.evaluation.online import METHOD_COLORS, rate
 from ehil.policy.methods import FillPacedEhil, get_method, use
 
 WITHOUT = "_without_"  # a variant's name: <method>_without_<rule>
@@ -94,7 +94,8 @@ def plot_ablation(table: pd.DataFrame, out):
     fig, ax = plt.subplots(figsize=(9, 0.42 * len(table) + 1.2))
     labels = [f"without {r.left_out}" if r.left_out else r.method for r in table.itertuples()]
     y = np.arange(len(table))[::-1]
-    colors = ["#e7969c" if not r.left_out else ("#2ca02c" if r.keep == "keep" else "#bbbbbb") for r in table.itertuples()]
+    colors = [METHOD_COLORS.get(r.method, "grey") if not r.left_out else ("#2ca02c" if r.keep == "keep" else "#bbbbbb")
+              for r in table.itertuples()]
     ax.barh(y, table.rate, xerr=[table.rate - table.ci95_low, table.ci95_high - table.rate], color=colors,
             error_kw={"elinewidth": 0.8, "alpha": 0.7})
     for yi, r in zip(y, table.itertuples()):
