@@ -218,8 +218,7 @@ stages:
           cache: false
       - ${evaluate.rule_ablation.out_dir}
       - plots/rule_ablation.png
-      - plots/rule_ablation.csv:
-          cache: false
+      - plots/rule_ablation.csv  # the table: a row per variant, its rate, interval, cost and verdict
       - metrics/rule_ablation.json:
           cache: false
 
