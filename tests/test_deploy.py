@@ -307,7 +307,7 @@ def test_the_robustness_suite_runs_every_method_on_world_seeds_no_other_suite_us
     assert not others & {(t.scene, t.seed) for t in rob}
     assert [t for t in trials if t.suite != "robustness"] == plan_trials(smoke_cfg.evaluate.copy(), 8, methods=methods,
                                                                         suites=("success", "adaptability",
-                                                                                "manipulability", "lambda"))
+                                                                                "manipulability", "lambda", "drawn"))
     with pytest.raises(ValueError, match=r"evaluate.robustness.perturbations: unknown perturbations \['glare'\]"):
         plan_trials(OmegaConf.merge(ev, {"robustness": {"perturbations": ["glare"]}}), 8, methods=methods)
     with pytest.raises(ValueError, match="evaluate.robustness.trials_per_case: 21"):

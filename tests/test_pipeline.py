@@ -304,7 +304,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     # One figure, one name: each headline figure of metrics/ is on the pipeline's run by that name and value.
     import math
 
-    lab = {"ablation", "diagnose", "world_failure_modes"}
+    lab = set(RESEARCH)  # the laboratory's runs are not under the product's `dvc repro` run
     in_dvc = {k: float(v) for f in sorted((proj / "metrics").glob("*.json")) if f.stem not in lab
               for k, v in _leaves(json.loads(f.read_text())) if isinstance(v, (int, float)) and not isinstance(v, bool)}
     assert len(in_dvc) > 50 and "online.success.ehil.overall.rate" in in_dvc
