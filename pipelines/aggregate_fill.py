@@ -32,10 +32,12 @@ def main(argv=None) -> None:
             *(model_path(p["models"], k) for k in get_method(summary["method"]).networks)]
     publish(stage, cfg, summary, headline=HEADLINE, artifacts=[f"{out}/rollouts.csv"], data_hash=digest_files(read))
     r = summary["rollouts"]
+    read = (f", where the network read {summary['reading_bias_pts_above_top']:+.1f} pts off on average "
+            f"(MAE {summary['reading_mae_pts_above_top']:.1f})" if summary["frames_above_top"] else
+            ": no reading there to score")
     print(f"round {summary['round']}, {summary['method']}: {r['successes']}/{r['trials']} rollouts poured; "
           f"{summary['frames']} frames kept, {summary['frames_above_top']} at least {100 * summary['top_fill']:.0f} % "
-          f"full, where the network read {summary['reading_bias_pts_above_top']:+.1f} pts off on average "
-          f"(MAE {summary['reading_mae_pts_above_top']:.1f})")
+          f"full{read}")
 
 
 if __name__ == "__main__":

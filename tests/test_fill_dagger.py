@@ -307,3 +307,18 @@ def test_offline_evaluation_runs_each_network_once_however_many_variants_share_i
     # Every network is still run: the kept methods' networks are all the methods'.
     assert networks_of(kept) == networks_of(methods)
     assert [m.name for m in distinct_predictions(["ehil_fill_stream_tilt", "ehil"])] == ["ehil_fill_stream_tilt", "ehil"]
+
+
+def test_a_round_with_no_frame_near_the_top_scores_no_reading_instead_of_nan():
+    """A round whose kept frames are all below the top (a smoke round, a short pour) has no reading to
+    score there: the two figures are left out, and the document is plain JSON (no NaN)."""
+    from ehil.evaluation.aggregate import summarise
+
+    records = pd.DataFrame({"success": [True, False], "case": ["empty", "empty"], "failure_causes": ["", "overflow"]})
+    low = pd.DataFrame({"fill": [0.2, 0.5, 0.7], "fill_reading": [0.25, 0.5, 0.65]})
+    s = summarise(records, low, top=0.8)
+    assert s["frames_above_top"] == 0 and "reading_bias_pts_above_top" not in s
+    json.dumps(s, allow_nan=False)  # no NaN anywhere
+    high = pd.concat([low, pd.DataFrame({"fill": [0.85, 0.9], "fill_reading": [0.83, 0.93]})])
+    s = summarise(records, high, top=0.8)
+    assert s["reading_bias_pts_above_top"] == pytest.approx(0.5) and s["reading_mae_pts_above_top"] == pytest.approx(2.5)

@@ -127,14 +127,16 @@ def collect(bundle_dir, trials: list[Trial], out_dir, view: str, keep_stride: in
 def summarise(records: pd.DataFrame, index: pd.DataFrame, top: float) -> dict:
     """What a round collected: its rollouts' success (in all and per situation), the frames kept,
     and how far the network's readings were from the labels on the frames at least ``top`` full
-    (points of the capacity)."""
+    (points of the capacity); with no such frame there is no reading to score, and the two figures
+    are left out (not NaN: nothing to plot, nothing for `dvc metrics diff` to compare)."""
     hi = index[index.fill >= top]
     err = 100 * (hi.fill_reading - hi.fill)
-    return {"rollouts": online.rate(records), "frames": int(len(index)), "frames_above_top": int(len(hi)),
-            "situations": {str(case): online.rate(g) for case, g in records.groupby("case")},
-            "top_fill": float(top), "failures": online.failure_counts(records),
-            "reading_bias_pts_above_top": float(err.mean()) if len(hi) else float("nan"),
-            "reading_mae_pts_above_top": float(err.abs().mean()) if len(hi) else float("nan")}
+    out = {"rollouts": online.rate(records), "frames": int(len(index)), "frames_above_top": int(len(hi)),
+           "situations": {str(case): online.rate(g) for case, g in records.groupby("case")},
+           "top_fill": float(top), "failures": online.failure_counts(records)}
+    if len(hi):
+        out.update(reading_bias_pts_above_top=float(err.mean()), reading_mae_pts_above_top=float(err.abs().mean()))
+    return out
 
 
 def aggregate_round(cfg, models_dir, labels_dir, network: str = "fill_dagger",
