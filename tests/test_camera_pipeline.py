@@ -7,9 +7,8 @@ import pytest
 
 from ehil.evaluation.online import plan_trials
 from ehil.sim.render import EXPOSURE_SWING, MJPEG_QUALITY, NOISE_FACTOR
+from ehil.sim.world import CAMERA_PIPELINE as PIPELINE
 from ehil.sim.world import Perturbations, PouringWorld, ResetOptions
-
-PIPELINE = ("mjpeg", "auto_exposure", "sensor_noise", "frame_delay")
 
 
 def _pour(names, steps=60, scene=18, seed=11):

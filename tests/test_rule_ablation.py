@@ -6,7 +6,15 @@ import pandas as pd
 import pytest
 
 from ehil.evaluation.rule_ablation import ablation_table, leave_one_out, paired_difference, rule_costs
+from ehil.policy import methods
 from ehil.policy.methods import get_method
+
+
+@pytest.fixture(autouse=True)
+def _variants_stay_in_the_test(monkeypatch):
+    """leave_one_out makes its variants current in the process (methods.use); the next test's
+    known_methods() must not list them."""
+    monkeypatch.setattr(methods, "_CONFIGURED", dict(methods._CONFIGURED))
 
 
 def test_each_rule_is_left_out_once_and_a_rule_that_needs_it_goes_with_it():

@@ -119,8 +119,7 @@ def log_pouring_model(bundle_dir, registered_name: str | None = None):
     if not client.search_registered_models(f"name = '{registered_name}'"):  # asked, not tried: no "already exists"
         client.create_registered_model(registered_name, description="EHIL pouring controller: the deployment "
                                        "bundle (manifest.json + ONNX networks) as a pyfunc model")
-    version = client.create_model_version(registered_name, info.model_uri, run_id=info.run_id,
-                                                         model_id=info.model_id)
+    version = client.create_model_version(registered_name, info.model_uri, run_id=info.run_id, model_id=info.model_id)
     return info, version.version
 
 

@@ -34,7 +34,7 @@ from ehil.policy.constraints import limits_from_labels
 from ehil.policy.methods import get_method, read_demonstrators
 from ehil.rollout.trial import Trial, mid_state_ml, run_trial, topped_up, write_trial_video
 from ehil.sim.scenes import get_scene
-from ehil.sim.world import SPILL_CAUSES, Perturbations, PhysicsConfig
+from ehil.sim.world import SPILL_CAUSES, UNDISTURBED, Perturbations, PhysicsConfig
 from ehil.vocabulary import CAMERA_RESOLUTION
 from ehil.vocabulary.scenes import draws
 
@@ -52,7 +52,6 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, mid - half), min(1.0, mid + half))
 
 
-UNDISTURBED = "none"  # the robustness suite's case of its own seeds with no perturbation
 SUITES = ("success", "adaptability", "manipulability", "lambda", "robustness", "drawn")
 
 

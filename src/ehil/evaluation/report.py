@@ -11,6 +11,7 @@ import json
 import sys
 from pathlib import Path
 
+from ehil.sim.world import CAMERA_PIPELINE, UNDISTURBED
 from ehil.tracking import read_metrics
 
 BEGIN, END = "<!-- results:begin (python -m ehil.evaluation.report --write README.md) -->", "<!-- results:end -->"
@@ -18,7 +19,6 @@ BEGIN, END = "<!-- results:begin (python -m ehil.evaluation.report --write READM
 # The paper's Table II (100 trials each, 50 seen and 50 unseen) and its Table III, for comparison.
 PAPER = {"ehil": {"seen": (48, 50), "unseen": (44, 50), "overall": (92, 100)},
          "bc": {"seen": (35, 50), "unseen": (24, 50), "overall": (59, 100)}}
-CAMERA_PIPELINE = ("mjpeg", "auto_exposure", "sensor_noise", "frame_delay")  # ehil.sim.world.Perturbations
 NAMES = {"ehil": "the paper's EHIL", "bc": "the paper's BC (ResNet)", "ehil_fill_ends_pour": "shipped: fill-paced EHIL"}
 
 
@@ -59,8 +59,9 @@ def headline_table(root: Path) -> str:
         robust = ", ".join(_cases({k: rob[k]}) for k in ("camera_shift", "lighting") if k in rob) or "-"
         pipe = ", ".join(_cases({k: rob[k]}) for k in CAMERA_PIPELINE if k in rob)
         if pipe:
-            robust += f"; camera pipeline {pipe} (undisturbed {_cases({'none': rob['none']})})" if "none" in rob else \
-                f"; camera pipeline {pipe}"
+            undisturbed = rob.get(UNDISTURBED)
+            robust += f"; camera pipeline {pipe}" + (f" (undisturbed {_cases({UNDISTURBED: undisturbed})})"
+                                                     if undisturbed else "")
         rows.append(f"| {NAMES.get(m, m)} | {_cell(s['seen'])} | {_cell(s['unseen'])} | {_cell(s['overall'])} "
                     f"| {adapt} | {goal} | {robust} |" + (f" {_cell(online['drawn'].get(m, {}).get('overall'))} |"
                                                            if drawn else ""))

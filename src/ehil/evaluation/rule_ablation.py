@@ -11,6 +11,7 @@ import pandas as pd
 
 from ehil.evaluation.online import METHOD_COLORS, rate
 from ehil.policy.methods import FillPacedEhil, get_method, use
+from ehil.policy.rules import NEEDS
 
 WITHOUT = "_without_"  # a variant's name: <method>_without_<rule>
 
@@ -26,16 +27,10 @@ def leave_one_out(method) -> dict[str, tuple[FillPacedEhil, tuple[str, ...]]]:
     variants = {}
     for rule in config["rules"]:
         gone = [rule]
-        while True:
-            rules = {k: v for k, v in config["rules"].items() if k not in gone}
-            try:
-                variant = FillPacedEhil(f"{method.name}{WITHOUT}{rule}", method.fill_network, rules)
-                break
-            except ValueError as e:  # "rules.lead_stop needs rules.reckoned_stop before it": it goes too
-                needy = next((k for k in rules if f"rules.{k} needs" in str(e)), None)
-                if needy is None:
-                    raise
-                gone.append(needy)
+        for r in gone:  # what needs a rule that goes, goes too (gone grows as it is read)
+            gone += [k for k, (needed, _) in NEEDS.items() if needed == r and k in config["rules"] and k not in gone]
+        rules = {k: v for k, v in config["rules"].items() if k not in gone}
+        variant = FillPacedEhil(f"{method.name}{WITHOUT}{rule}", method.fill_network, rules)
         variants[rule] = (use(variant), tuple(gone))
     return variants
 

@@ -347,6 +347,11 @@ RULES: dict[str, type[Rule]] = {r.name: r for r in (ReckonedStop, LeadStop, Stal
                                                     ThinStream, FillStop, SlowingOnset, TiltBack)}
 
 
+# A rule -> the rule that must run before it, and why: build_rules refuses a list without it, and a
+# rule left out takes those that need it along (ehil.evaluation.rule_ablation).
+NEEDS: dict[str, tuple[str, str]] = {"lead_stop": ("reckoned_stop", "the band's rate")}
+
+
 def build_rules(config) -> tuple[Rule, ...]:
     """The rules of a method's config (``rules:``, name -> settings, in the order they run). An
     unknown rule or setting, or a rule that needs another before it, raises ``ValueError`` naming it."""
@@ -363,8 +368,9 @@ def build_rules(config) -> tuple[Rule, ...]:
             raise ValueError(f"rules.{name}: unknown settings {unknown}; it has {[f.name for f in fields(cls)]}")
         rules.append(cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in settings.items()}))
     names = [r.name for r in rules]
-    if "lead_stop" in names and ("reckoned_stop" not in names or names.index("reckoned_stop") > names.index("lead_stop")):
-        raise ValueError("rules.lead_stop needs rules.reckoned_stop before it (the band's rate)")
+    for rule, (needed, why) in NEEDS.items():
+        if rule in names and (needed not in names or names.index(needed) > names.index(rule)):
+            raise ValueError(f"rules.{rule} needs rules.{needed} before it ({why})")
     return tuple(rules)
 
 

@@ -11,7 +11,7 @@ from functools import lru_cache
 import numpy as np
 
 from ehil.sim.geometry import ML, Container, make_container
-from ehil.vocabulary.scenes import catalogue, draw_of, draws, ranges
+from ehil.vocabulary.scenes import bands, catalogue, draw_of, ranges
 
 
 @dataclass(frozen=True)
@@ -47,9 +47,8 @@ def get_scene(scene_id: int) -> Scene:
         return scenes[scene_id]
     if draw_of(scene_id) is not None:
         return draw_scene(scene_id)
-    bands = ", ".join(f"{n} {b.start}-{b.stop - 1}" for n, b in draws().items())
     raise KeyError(f"unknown scene {scene_id}: scenes are 1-{max(scenes)} (see ehil/vocabulary/scenes.yaml) "
-                   f"or drawn ({bands})")
+                   f"or drawn ({bands()})")
 
 
 def size_class(capacity_ml: float) -> str:
@@ -69,7 +68,7 @@ def draw_scene(scene_id: int) -> Scene:
     every machine and in every worker."""
     split = draw_of(scene_id)
     if split is None:
-        raise KeyError(f"scene {scene_id} is in no draw's band ({', '.join(f'{n} {b.start}-{b.stop - 1}' for n, b in draws().items())})")
+        raise KeyError(f"scene {scene_id} is in no draw's band ({bands()})")
     r = ranges()
     rng = np.random.default_rng(int(scene_id))
     shape = str(r["shapes"][int(rng.integers(len(r["shapes"])))])

@@ -97,6 +97,10 @@ class Perturbations:
         return [n for n in self.__dataclass_fields__ if getattr(self, n)]
 
 
+CAMERA_PIPELINE = ("mjpeg", "auto_exposure", "sensor_noise", "frame_delay")  # Perturbations of a real camera's pipeline
+UNDISTURBED = "none"  # a robustness case with no perturbation: the same seeds, what each case is read against
+
+
 @dataclass(frozen=True)
 class ResetOptions:
     initial_fill_ml: float = 0.0  # drink already in the target (Situation A)

@@ -34,9 +34,15 @@ def scene_ids() -> list[int]:
     return sorted(catalogue())
 
 
+@lru_cache(maxsize=1)
 def draws() -> dict[str, range]:
     """Each draw's band of scene ids (``design``: developers may look; ``report``: run only to report)."""
     return {name: range(int(b["first"]), int(b["last"]) + 1) for name, b in _document()["draws"].items()}
+
+
+def bands() -> str:
+    """The draws' bands as an error message names them: ``design 1000-1999, report 2000-2999``."""
+    return ", ".join(f"{name} {band.start}-{band.stop - 1}" for name, band in draws().items())
 
 
 def draw_of(scene_id: int) -> str | None:
