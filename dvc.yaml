@@ -636,6 +636,7 @@ stages:
       - src/ehil/policy
       - src/ehil/deploy/__init__.py
       - src/ehil/deploy/bundle.py
+      - src/ehil/deploy/export.py
       - src/ehil/deploy/runtime.py
       - src/ehil/rollout
       - src/ehil/sim/__init__.py
@@ -645,6 +646,9 @@ stages:
       - src/ehil/sim/scenes.py
       - src/ehil/sim/teleop.py
       - src/ehil/sim/world.py
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/online.py  # the pours run as evaluate_online runs them
+      - src/ehil/evaluation/lambda_tuning.py
       - src/ehil/explain
       - ${train.out_dir}/phase
       - ${train.out_dir}/state
@@ -655,6 +659,7 @@ stages:
       - method  # the shipped method's rules (conf/method/ehil_fill_ends_pour.yaml, as composed)
       - seed
       - explain
+      - evaluate.workers  # the pours run on as many processes
       - world
       - data.ingest.resolution
       - data.label.n_states

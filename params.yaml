@@ -287,6 +287,16 @@ train:
         - 0.85
         - 1.05
         shift: 0.15
+      jpeg:
+        p: 0.5
+        quality:
+        - 20
+        - 90
+      noise:
+        p: 0.5
+        sigma:
+        - 0.0
+        - 12.0
 trainer:
   _target_: lightning.Trainer
   accelerator: cpu
@@ -512,6 +522,9 @@ explain:
     - scene: 29
       perturbations:
       - camera_shift
+    drawn:
+      draw: report
+      scenes: 40
   perturbations:
     scene: 20
     seed: 71000
@@ -523,4 +536,42 @@ explain:
     frames: 3
   traces:
     graphs: 6
+laboratory:
+  hierarchy_dagger:
+    out_dir: data/hierarchy_dagger
+    rollouts:
+      scenes:
+      - 1
+      - 2
+      - 3
+      - 4
+      - 5
+      - 6
+      - 7
+      - 8
+      - 9
+      - 10
+      - 11
+      - 12
+      - 13
+      - 14
+      - 15
+      - 16
+      - 17
+      - 18
+      - 19
+      - 20
+      trials_per_scene: 4
+      seed_offset: 900
+      keep_stride: 4
+      keep_above: 0.8
+    epochs:
+      phase: 2
+      state: 2
+    lr: 0.0001
+    draws:
+    - design
+    - report
+    suites:
+    - success
 profile: default

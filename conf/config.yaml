@@ -14,6 +14,7 @@ defaults:
   - deploy: default
   - evaluate: default
   - explain: default
+  - laboratory: default
   - profile: default
 
 seed: 0

@@ -24,7 +24,12 @@ from ehil.vocabulary import model_path
 # alarms) and tracing are what `dvc metrics show` lists; the per-criterion counts, criterion 4's tolerances, the
 # criteria's wording, the per-task rows and the perturbations are in breakdowns/explain.json.
 HEADLINE = tuple(f"prediction.methods.*.{k}" for k in ("correct", "predictions", "failures_foreseen", "false_alarms",
-                                                       "paper_criteria.correct")) + ("failure_traces",)
+                                                       "paper_criteria.correct")) + tuple(
+    f"prediction.by_source.drawn.*.{k}" for k in ("predictions", "precision", "recall")) + ("failure_traces",)
+
+
+def fmt(x) -> str:
+    return "-" if x is None else f"{x:.2f}"
 
 
 def main() -> None:
@@ -40,7 +45,7 @@ def main() -> None:
     n = int(cfg.data.label.n_states)
 
     prediction, table = prediction_experiment(cfg, p["models"], bundle, out / "prediction", physics,
-                                              Path("plots/offline_predictions.parquet"))
+                                              Path("plots/offline_predictions.parquet"), int(cfg.evaluate.workers))
     table.to_csv(out / "prediction.csv", index=False)
     print(f"failure prediction experiment: {time.perf_counter() - t0:.0f} s")
     perturbation, ptable = perturbation_experiment(cfg, p["models"], bundle, out / "perturbations", physics)
@@ -80,6 +85,11 @@ def main() -> None:
     for m, r in prediction["methods"].items():
         print(f"failure prediction of {m}: {r['correct']}/{r['predictions']} right with every criterion, "
               f"{r['paper_criteria']['correct']} with the paper's three")
+    for m, r in prediction["by_source"].get("drawn", {}).items():
+        each = ", ".join(f"{c}: P {fmt(v['precision'])} R {fmt(v['recall'])}" for c, v in r["by_criterion"].items()
+                         if c != "0")
+        print(f"  on the {cfg.explain.prediction.drawn.draw} draw's {r['predictions']} tasks, {m}: {r['actual_failures']} "
+              f"failed; every criterion P {fmt(r['precision'])} R {fmt(r['recall'])}; {each}")
     print(f"{len(failed)} failed EHIL trials traced")
 
 

@@ -222,8 +222,73 @@ stages:
       - metrics/rule_ablation.json:
           cache: false
 
+  hierarchy_dagger:  # the paper's remedy: DAgger of the robot's own frames for F1/F2, the paper's EHIL with no rule
+    wdir: ..
+    cmd: python pipelines/hierarchy_dagger.py
+    deps:
+      - pipelines/hierarchy_dagger.py
+      - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data
+      - src/ehil/models
+      - src/ehil/training
+      - src/ehil/policy
+      - src/ehil/deploy/__init__.py
+      - src/ehil/deploy/bundle.py
+      - src/ehil/deploy/export.py
+      - src/ehil/deploy/runtime.py
+      - src/ehil/rollout
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/online.py
+      - src/ehil/evaluation/lambda_tuning.py
+      - src/ehil/evaluation/aggregate.py
+      - src/ehil/evaluation/rule_ablation.py
+      - src/ehil/evaluation/hierarchy_dagger.py
+      - ${data.ingest.out_dir}
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+      - ${train.out_dir}/action
+      - ${train.out_dir}/lambda.json
+      - ${evaluate.out_dir}  # the paper's EHIL and the shipped method on the report draw and the success suite
+      - ${evaluate.rule_ablation.out_dir}  # and on the design draw
+    params:
+      - method  # the shipped method, beside which it is reported
+      - seed
+      - model
+      - train
+      - trainer
+      - world
+      - deploy.alpha_quantile
+      - evaluate
+      - laboratory.hierarchy_dagger
+      - data.ingest
+      - data.label
+    outs:
+      - breakdowns/hierarchy_dagger.json:  # the whole document; metrics/hierarchy_dagger.json holds its headline
+          cache: false
+      - ${laboratory.hierarchy_dagger.out_dir}
+      - plots/hierarchy_dagger.png
+      - plots/hierarchy_dagger.csv  # the table: per suite, each method's rate and interval
+      - metrics/hierarchy_dagger.json:
+          cache: false
+
 plots:
   - ../plots/world_failure_modes.png
   - ../plots/diagnose_ladder.png
   - ../plots/ablation_success.png
   - ../plots/rule_ablation.png
+  - ../plots/hierarchy_dagger.png

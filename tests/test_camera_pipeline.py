@@ -65,3 +65,34 @@ def test_the_robustness_suite_reads_each_case_against_its_own_seeds_undisturbed(
     for case, rows in by.items():
         assert [r[:2] for r in rows] == [r[:2] for r in by["none"]], case  # the same scenes and world seeds
         assert case == "none" or all(p == (case,) for *_, p in rows)
+
+
+def test_training_meets_the_camera_pipeline_where_its_config_asks():
+    import torch
+
+    from ehil.training.data import CameraPipeline, FrameDataset, jpeg_roundtrip
+
+    rng = np.random.default_rng(0)
+    frames = np.repeat(np.linspace(0, 255, 48, dtype=np.uint8)[None, :, None], 32, axis=0)
+    frames = np.repeat(frames[None], 4, axis=0).repeat(3, axis=3)
+    frames[:, 10:20, 10:30] = rng.integers(0, 255, (4, 10, 20, 3))  # detail for the JPEG to lose
+    low = jpeg_roundtrip(frames[0], 20)
+    assert low.shape == frames[0].shape and low.dtype == np.uint8 and not np.array_equal(low, frames[0])
+    assert np.abs(jpeg_roundtrip(frames[0], 95).astype(int) - frames[0]).mean() < np.abs(low.astype(int) - frames[0]).mean()
+    plain = FrameDataset(frames, np.zeros(4), {})
+    torch.manual_seed(0)
+    before = torch.get_rng_state()
+    x0, _ = plain[0]
+    assert torch.equal(torch.get_rng_state(), before)  # unset: no draw, other trainings' draws stay as they were
+    both = FrameDataset(frames, np.zeros(4), {"jpeg": {"p": 1.0, "quality": [20, 20]}, "noise": {"p": 1.0, "sigma": [8, 8]}})
+    x1, _ = both[0]
+    assert not torch.equal(x0, x1)
+    jpeg_only = FrameDataset(frames, np.zeros(4), {"jpeg": {"p": 1.0, "quality": [20, 20]}})
+    from ehil.models.inference import normalise
+
+    expect = normalise(torch.from_numpy(low).permute(2, 0, 1).float() / 255.0)
+    assert torch.allclose(jpeg_only[0][0], expect)
+    for bad, field in (({"jpeg": {"p": 2.0}}, "augment.jpeg.p"), ({"jpeg": {"quality": [50, 20]}}, "augment.jpeg.quality"),
+                       ({"noise": {"sigma": [-1, 2]}}, "augment.noise.sigma"), ({"jpeg": {"q": 3}}, "unknown keys")):
+        with pytest.raises(ValueError, match=field):
+            CameraPipeline.from_config(bad)

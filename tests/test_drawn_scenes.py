@@ -109,3 +109,19 @@ def test_the_world_builds_a_drawn_scene_with_its_colour_and_source_and_the_opera
     assert out["success"], out
     assert out["final_ml"] >= 0.8 * scene.capacity_ml and out["capacity_ml"] == pytest.approx(scene.capacity_ml)
     assert scene.capacity_ml == pytest.approx(w.target.capacity / ML)
+
+
+def test_a_recording_of_a_drawn_scene_is_ingested_like_a_listed_one(tmp_path):
+    """The episode validator knows the draws' ids (a drawn scene's recording names its id), and
+    names the known ids as runs when it refuses one."""
+    from ehil.data.ingest import ingest
+    from ehil.sim.record import DemoSpec, record_demonstration
+    from ehil.vocabulary import episode_format as fmt
+    from ehil.vocabulary.scenes import id_ranges, scene_ids
+
+    assert id_ranges(scene_ids()) == "1-34, 1000-2999" and id_ranges([3, 1, 2, 7]) == "1-3, 7"
+    spec = DemoSpec("drawn_demo", 1002, 5, "operator0", 11)
+    record_demonstration(spec, tmp_path / "episodes", (160, 120))
+    assert not fmt.validate_episode(tmp_path / "episodes" / "drawn_demo", known_scenes=scene_ids()).problems
+    result = ingest(tmp_path / "episodes", tmp_path / "dataset", (64, 48), workers=1, progress=False)
+    assert len(result.ingested) == 1 and not result.quarantined

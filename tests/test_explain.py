@@ -226,3 +226,33 @@ def test_grad_cam_has_the_frames_size_and_follows_the_decisive_region():
     frame = (rng.random((h, w, 3)) * 255).astype(np.uint8)
     view = roi_view(frame, cam, (0.0, 0.0, 0.5, 0.5), scale=2)
     assert view.shape == (2 * 32, 2 * 48, 3)
+
+
+def test_precision_and_recall_of_failure_predictions():
+    from ehil.explain.prediction import precision_recall
+
+    # four tasks predicted to fail, three of them failed; five failed in all
+    predicted = [False] * 4 + [True] * 6
+    actual = [False, False, False, True, False, False, True, True, True, True]
+    pr = precision_recall(predicted, actual)
+    assert pr["precision"] == pytest.approx(3 / 4) and pr["recall"] == pytest.approx(3 / 5)
+    assert pr["precision_ci95"][0] < 0.75 < pr["precision_ci95"][1] and pr["recall_ci95"][0] < 0.6 < pr["recall_ci95"][1]
+    quiet = precision_recall([True] * 3, [True, False, True])  # nothing predicted to fail: no precision
+    assert quiet["precision"] is None and quiet["precision_ci95"] is None and quiet["recall"] == 0.0
+    assert precision_recall([False], [True])["recall"] is None  # nothing failed: no recall
+    s = score(predicted, actual)
+    assert (s["precision"], s["recall"]) == (pr["precision"], pr["recall"])
+
+
+def test_the_drawn_tasks_are_the_first_scenes_of_a_draw():
+    from omegaconf import OmegaConf
+
+    from ehil.explain.experiments import drawn_tasks
+
+    assert drawn_tasks(OmegaConf.create({"draw": "report", "scenes": 3})) == [{"scene": 2000}, {"scene": 2001},
+                                                                              {"scene": 2002}]
+    assert drawn_tasks(None) == []
+    with pytest.raises(ValueError, match="explain.prediction.drawn.draw: 'nope'; the draws are design 1000-1999"):
+        drawn_tasks(OmegaConf.create({"draw": "nope", "scenes": 3}))
+    with pytest.raises(ValueError, match="explain.prediction.drawn.scenes: 0"):
+        drawn_tasks(OmegaConf.create({"draw": "design", "scenes": 0}))

@@ -19,7 +19,7 @@ STAGES = ("episodes", "ingest", "ingest_target_view", "label", "train_phase", "t
           "train_state_target", "train_fill", "train_action", "train_bc", "evaluate_offline", "tune_lambda", "aggregate_fill",
           "train_fill_dagger", "aggregate_fill2", "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3",
           "evaluate_online", "export", "explain")
-RESEARCH = ("world_failure_modes", "ablation", "rule_ablation", "diagnose")  # the laboratory's pipeline, research/dvc.yaml
+RESEARCH = ("world_failure_modes", "ablation", "rule_ablation", "diagnose", "hierarchy_dagger")  # the laboratory's pipeline, research/dvc.yaml
 METHOD_DOCUMENTS = ("success", "adaptability", "manipulability", "robustness")  # evaluate_online's figures per method
 
 
@@ -210,6 +210,21 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     ablated = pd.read_csv(proj / "data/rule_ablation/trials.csv")
     assert set(ablated.scene) == {1000} and ablated.seed.nunique() == 1 and len(ablated) == len(shipped) + 2
     assert not set(ablated.seed) & set(pd.read_csv(proj / "data/online/trials.csv").seed)
+    # DAgger of the robot's frames for F1/F2: the paper's EHIL on its new networks, on the trials the
+    # paper's EHIL and the shipped method ran on the old ones (the design draw's, the report draw's, success)
+    dagger = json.loads((proj / "breakdowns/hierarchy_dagger.json").read_text())
+    assert set(dagger["suites"]) == {"design draw", "report draw", "success"}
+    for g, s in dagger["suites"].items():
+        assert set(s) == {"ehil_hierarchy_dagger", "ehil", "ehil_fill_ends_pour"}, g
+        assert s["ehil"]["trials"] == s["ehil_hierarchy_dagger"]["trials"] == s["ehil"]["gain"]["trials"] > 0
+    online_ehil = online_doc["success"]["ehil"]["overall"]
+    assert dagger["suites"]["success"]["ehil"]["successes"] == online_ehil["successes"]
+    assert dagger["rollouts"]["rollouts"]["trials"] == 1 and dagger["rollouts"]["frames"] > 0
+    index = pd.read_parquet(proj / "data/hierarchy_dagger/rollouts/index.parquet")
+    assert index.phase.is_monotonic_increasing or index.trial_id.nunique() > 1
+    assert set(dagger["offline"]) == {"ehil", "ehil_hierarchy_dagger"}
+    for kind in ("phase", "state", "action"):
+        assert (proj / "data/hierarchy_dagger/models" / kind / "model.pt").is_file()
     ladder = yaml.safe_load((proj / "breakdowns/diagnose.json").read_text())
     rungs = ladder["rungs"]
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
@@ -239,9 +254,13 @@ def test_repro_explains_predictions_perturbations_and_failures(repro):
     explain = yaml.safe_load((proj / "breakdowns/explain.json").read_text())
     pred = explain["prediction"]
     assert set(pred["methods"]) == {"ehil", "ehil_fill_ends_pour"}  # the paper's EHIL and the shipped variant
-    for r in pred["methods"].values():  # smoke: scenes 18 and 21 (camera shifted)
-        assert r["predictions"] == r["paper_criteria"]["predictions"] == 2 and 0 <= r["correct"] <= 2
+    for r in pred["methods"].values():  # smoke: scenes 18 and 21 (camera shifted), and the report draw's first
+        assert r["predictions"] == r["paper_criteria"]["predictions"] == 3 and 0 <= r["correct"] <= 3
         assert set(r["by_criterion"]) == {"0", "1", "2", "3", "4", "5"}
+        assert all({"precision", "recall", "precision_ci95", "recall_ci95"} <= set(c) for c in r["by_criterion"].values())
+    assert set(pred["by_source"]) == {"listed", "drawn"}
+    assert all(pred["by_source"]["drawn"][m]["predictions"] == 1 for m in pred["methods"])
+    assert (proj / "data/explain/prediction/criteria_drawn.png").is_file()
     # criterion 4 reads what each method stops on: F2's N for the paper's EHIL, its fill network for the variant
     assert pred["criterion_4"]["ehil"]["reading"] == "F2 reaches N"
     assert pred["criterion_4"]["ehil_fill_ends_pour"]["reading"].startswith("fill_dagger3 reads")
@@ -255,7 +274,8 @@ def test_repro_explains_predictions_perturbations_and_failures(repro):
     assert (table.predicted_success_demonstration <= table.predicted_success_paper).all()
     fired = table.criteria.fillna("").str.split()
     assert (fired.apply(lambda c: "5" in c) == (2 * table.rehearsal_successes <= table.rehearsals)).all()
-    assert len(explain["prediction_tasks"]) == len(table) == 4
+    assert len(explain["prediction_tasks"]) == len(table) == 6
+    assert set(table[table.source == "drawn"].scene) == {2000}
     assert set(explain["perturbations"]) == {"hand", "occluder", "baseline"}
     assert 0.0 <= explain["perturbations"]["occluder"]["state_changed_frac"] <= 1.0
     assert (proj / "data/explain/perturbations/gradcam_occluder.png").is_file()

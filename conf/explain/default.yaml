@@ -21,6 +21,9 @@ prediction:  # fourth experiment: predict from a demonstration, then run closed 
     - {scene: 27}
     - {scene: 28}
     - {scene: 29, perturbations: [camera_shift]}
+  # Issue 38: tasks nobody designed for, enough of them for each criterion's precision and recall:
+  # one empty-target pour into each of the first `scenes` scenes of the draw (null: none)
+  drawn: {draw: report, scenes: 40}
 perturbations:  # fifth experiment: one pour replayed with a disturbance in view
   scene: 20
   seed: 71000

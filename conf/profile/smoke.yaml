@@ -84,6 +84,7 @@ evaluate:
 explain:
   prediction:
     rehearsals: 3
+    drawn: {scenes: 1}
     tasks:
       - {scene: 18}
       - {scene: 21, perturbations: [camera_shift]}
@@ -93,3 +94,9 @@ explain:
     frames: 1
   traces:
     graphs: 2
+laboratory:
+  hierarchy_dagger:
+    rollouts:
+      scenes: [18]
+      trials_per_scene: 1
+    epochs: {phase: 1, state: 1}

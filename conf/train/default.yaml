@@ -92,3 +92,9 @@ fill_dagger3:  # stages aggregate_fill3 and train_fill_dagger3: a third round (m
     # moves it 1.5-2.5 cm (about a fifth of the target's view) and zooms to 0.85-0.92; here up to 5
     # degrees, 0.85-1.05 and 0.15 of the view each way.
     camera: {rotate_deg: 5, zoom: [0.85, 1.05], shift: 0.15}
+    # A real camera's pipeline (issue 38): the robustness suite's mjpeg (JPEG quality 30-50) cost the
+    # shipped method 0.20 trained without it, its sensor_noise (2-3 times the usual 1.5-4 grey levels)
+    # 0.10. Here, set before a trial ran and wider than either: half the frames a JPEG of quality
+    # 20-90, half with noise of 0-12 grey levels (ehil.training.data.CameraPipeline).
+    jpeg: {p: 0.5, quality: [20, 90]}
+    noise: {p: 0.5, sigma: [0.0, 12.0]}

@@ -30,18 +30,25 @@ class LabelError(ValueError):
     pass
 
 
-def phases_from_truth(outflow, inflow, in_flight, omega, flow_threshold: float = 0.5) -> np.ndarray:
-    """Phase per frame from the world's ground truth and the commanded tilt rate."""
+def phases_from_truth(outflow, inflow, in_flight, omega, flow_threshold: float = 0.5,
+                      expert_retreat: int | None = None) -> np.ndarray:
+    """Phase per frame from the world's ground truth and the commanded tilt rate.
+
+    ``expert_retreat``: a frame at which the demonstrator would have begun to slow down, for frames
+    the robot poured itself (DAgger's relabelling): slowing down then begins at the earlier of it and
+    the robot's own retreat. A demonstration's operator is the expert, so its labels take none."""
     outflow, inflow, in_flight, omega = (np.asarray(a, dtype=float) for a in (outflow, inflow, in_flight, omega))
     n = len(outflow)
     out = np.flatnonzero(outflow > flow_threshold)
     if not len(out):
         raise LabelError("drink never came out of the source")
     first_out = int(out[0])
-    back = np.flatnonzero((np.arange(n) >= first_out) & (omega < -RETREAT_OMEGA))
-    if not len(back):
+    back = list(np.flatnonzero((np.arange(n) >= first_out) & (omega < -RETREAT_OMEGA))[:1])
+    if expert_retreat is not None and first_out <= int(expert_retreat) < n:
+        back.append(int(expert_retreat))
+    if not back:
         raise LabelError("the robot never retreated after the drink came out")
-    retreat = int(back[0])
+    retreat = int(min(back))
     quiet = (outflow <= flow_threshold) & (inflow <= flow_threshold) & (in_flight < 0.1)
     quiet_after = np.flip(np.logical_and.accumulate(np.flip(quiet)))  # quiet from here to the end
     ends = np.flatnonzero(quiet_after & (np.arange(n) > retreat))

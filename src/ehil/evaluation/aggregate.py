@@ -109,9 +109,16 @@ def collect(bundle_dir, trials: list[Trial], out_dir, view: str, keep_stride: in
     """Run the rollouts with the bundle's methods and write the kept views and their labels under
     ``out_dir`` (see the module's doc). Returns the rollouts' records and the index."""
     extra = {"view": view, "keep_stride": int(keep_stride), "keep_above": float(keep_above)}
+    return collect_with(_collect_one, extra, bundle_dir, trials, out_dir, physics, resolution, workers, progress)
+
+
+def collect_with(job, extra: dict, bundle_dir, trials: list[Trial], out_dir, physics=None, resolution=None,
+                 workers: int = 2, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The rollouts, each by ``job`` in a worker (its kept rows with their pictures in column
+    ``view``), written under ``out_dir`` as ``frames.npy`` and ``index.parquet``."""
     kwargs = {} if resolution is None else {"resolution": resolution}
     records, rows = online.run_trials(bundle_dir, trials, physics, workers=workers, progress=progress,
-                                      job=_collect_one, worker_extra=extra, **kwargs)
+                                      job=job, worker_extra=extra, **kwargs)
     if not len(rows):
         raise ValueError(f"{out_dir}: the {len(trials)} rollouts kept no frame")
     out = Path(out_dir)

@@ -37,9 +37,11 @@ from ehil.explain.prediction import (
     goal_offset,
     goal_tolerance,
     goal_violation,
+    precision_recall,
     rehearsal_predicts_success,
     score,
 )
+from ehil.evaluation.online import run_trials
 from ehil.models import io
 from ehil.models.inference import predict
 from ehil.plotting import pyplot, save_figure
@@ -48,6 +50,8 @@ from ehil.sim.record import DemoSpec, record_demonstration
 from ehil.sim.scenes import get_scene
 from ehil.sim.world import Addition, Perturbations, PouringWorld, ResetOptions
 from ehil.vocabulary import FPS, PHASE_NAMES, model_path
+from ehil.vocabulary.scenes import bands as bands_text
+from ehil.vocabulary.scenes import draws
 
 
 def record_task_demonstrations(tasks, repeats: int, seed: int, out_dir: Path, world_resolution, ingest_resolution,
@@ -126,16 +130,37 @@ def _fired(violations, criteria) -> list[int]:
     return sorted({v.criterion for v in violations if v.criterion in criteria})
 
 
+TASK_SOURCES = ("listed", "drawn")  # explain.prediction.tasks, and the tasks of explain.prediction.drawn's draw
+
+
+def drawn_tasks(d) -> list[dict]:
+    """The tasks of ``explain.prediction.drawn``: one empty-target pour into each of the first
+    ``scenes`` scenes of the draw (ehil/vocabulary/scenes.yaml's band), none where it is null."""
+    if d is None:
+        return []
+    bands = draws()
+    if str(d.draw) not in bands:
+        raise ValueError(f"explain.prediction.drawn.draw: {d.draw!r}; the draws are {bands_text()} "
+                         f"(ehil/vocabulary/scenes.yaml)")
+    band, n = bands[str(d.draw)], int(d.scenes)
+    if not 0 < n <= len(band):
+        raise ValueError(f"explain.prediction.drawn.scenes: {n}; 1-{len(band)} (the {d.draw} draw's band)")
+    return [{"scene": int(s)} for s in band[:n]]
+
+
 def prediction_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path, physics,
-                          offline_predictions: Path) -> tuple[dict, pd.DataFrame]:
+                          offline_predictions: Path, workers: int = 1) -> tuple[dict, pd.DataFrame]:
     """Per task and method: the criteria's verdicts (the paper's 1-3 and 4 on the demonstration,
     5 from rehearsal pours), the scored closed-loop pour, and whether each prediction was right.
-    Each method in ``explain.prediction.methods`` is predicted and scored on the same pours."""
+    Each method in ``explain.prediction.methods`` is predicted and scored on the same pours; the
+    tasks are those listed (``tasks``) and those of a draw of scenes (``drawn``), scored in all and
+    per source. The pours run on ``workers`` processes."""
     ex = cfg.explain
     pr = ex.prediction
     n = int(cfg.data.label.n_states)
     min_run = int(ex.min_run)
-    tasks = [dict(t) for t in pr.tasks]
+    tasks = [{**dict(t), "source": "listed"} for t in pr.tasks] + [
+        {**t, "source": "drawn"} for t in drawn_tasks(pr.get("drawn"))]
     methods = [str(m) for m in pr.methods]
     rehearsals = int(pr.rehearsals)
     runtimes = {}
@@ -148,22 +173,22 @@ def prediction_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path
     tolerances = {m: goal_tolerance_from_offline(offline_predictions, r, float(pr.goal_quantile))
                   for m, r in readings.items()}
     views = {r.view: cfg.data[f"{r.view}_view"] for r in readings.values() if r.view}
-    demos = record_task_demonstrations(tasks, int(pr.repeats), int(pr.seed), out_dir,
-                                       cfg.world.resolution, cfg.data.ingest.resolution, physics, n,
-                                       pipeline_seed=int(cfg.seed), views=views)
+    demos = record_task_demonstrations([{k: v for k, v in t.items() if k != "source"} for t in tasks], int(pr.repeats),
+                                       int(pr.seed), out_dir, cfg.world.resolution, cfg.data.ingest.resolution, physics,
+                                       n, pipeline_seed=int(cfg.seed), views=views)
     labels = pd.read_parquet(out_dir / "labelled" / "labels.parquet")
     frames = {None: load_frames(out_dir / "dataset"), **{v: load_frames(out_dir / f"dataset_{v}_view") for v in views}}
     fill = fill_fractions(out_dir / "dataset") if any(r.truth == "fill" for r in readings.values()) else None
     phase_net, _ = io.load(model_path(models_dir, "phase"))
     state_net, _ = io.load(model_path(models_dir, "state"))
     fill_nets = {r.network: io.load(model_path(models_dir, r.network))[0] for r in readings.values() if r.truth == "fill"}
-    rows, graphs = [], {}
-    for d in tqdm(list(demos.itertuples()), desc="failure prediction", unit="demonstration"):
+    pending, graphs, trials = [], {}, []
+    for d in tqdm(list(demos.itertuples()), desc="failure prediction: the demonstrations read", unit="demonstration"):
         ep = labels[labels.episode_id == d.episode_id].sort_values("frame")
         task = tasks[d.task]
         cap = get_scene(int(d.scene)).container.capacity * 1e6
-        demo = {"episode_id": d.episode_id, "scene": d.scene, "repeat": d.repeat, "perturbations": d.perturbations,
-                "initial_fill_ml": d.initial_fill_ml, "demo_success": d.success}
+        demo = {"episode_id": d.episode_id, "scene": d.scene, "source": task["source"], "repeat": d.repeat,
+                "perturbations": d.perturbations, "initial_fill_ml": d.initial_fill_ml, "demo_success": d.success}
         if ep.empty:  # the label stage could not label it (e.g. the operator never poured): nothing to read
             violations = [Violation(0, -1, "the demonstration could not be labelled")]
             read = {}
@@ -178,9 +203,10 @@ def prediction_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path
                 read[name] = (predict(net, frames[view], samples).ravel(), fill.reindex(samples).to_numpy())
             demo.update(state_accuracy=float((p_state.argmax(1) == ep.state.to_numpy()).mean()),
                         phase_accuracy=float((p_phase.argmax(1) == ep.phase.to_numpy()).mean()))
-            graphs[d.episode_id] = (ep, p_phase, p_state)
+            if task["source"] == "listed":  # the sheet draws the listed tasks (the paper's Fig. 12)
+                graphs[d.episode_id] = (ep, p_phase, p_state)
         scenario = {"initial_fill_ml": float(d.initial_fill_ml), "perturbations": tuple(task.get("perturbations", []))}
-        for m, runtime in runtimes.items():
+        for m in methods:
             reading, (tolerance, _) = readings[m], tolerances[m]
             offset, mine = None, list(violations)
             if reading.network in read:  # criterion 4 on what this method stops on
@@ -188,39 +214,52 @@ def prediction_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path
                 offset = goal_offset(value >= reading.goal, truth >= reading.goal, reading.frames)
                 off = goal_violation(offset, tolerance, first_held(truth >= reading.goal), reading.what)
                 mine = sorted(mine + ([off] if off else []), key=lambda v: (v.step, v.criterion))
-            # Criterion 5: rehearsal pours of the task (other seeds than the scored one below).
-            wins = sum(run_trial(runtime, Trial("rehearsal", f"{d.episode_id}_r{r}", int(d.scene),
-                                                int(pr.rehearsal_seed) + 7919 * r + int(d.scene), m, **scenario),
-                                 physics, tuple(cfg.world.resolution)).record["success"] for r in range(rehearsals))
-            fired = _fired(mine, DEMONSTRATION_CRITERIA) + ([] if rehearsal_predicts_success(wins, rehearsals) else [5])
-            trial = Trial("prediction", d.episode_id, int(d.scene), int(pr.seed) + 7919 * (d.repeat + 1) + int(d.scene),
-                          m, **scenario)
-            res = run_trial(runtime, trial, physics, tuple(cfg.world.resolution))
-            row = {**demo, "method": m, "goal_reading": reading.what, "goal_offset_frames": offset,
-                   "goal_tolerance_frames": tolerance, "first_violation": mine[0].detail if mine else "",
-                   "rehearsal_successes": wins, "rehearsals": rehearsals, "criteria": " ".join(map(str, fired)),
-                   "predicted_success_paper": not set(fired) & set(PAPER_CRITERIA),
-                   "predicted_success_demonstration": not set(fired) & set(DEMONSTRATION_CRITERIA),
-                   "predicted_success": not fired,
-                   "actual_success": res.record["success"], "actual_failure": res.record["failure_causes"],
-                   "actual_fill": res.record["fill_fraction"], "capacity_ml": cap}
-            row["correct_paper"] = bool(row["predicted_success_paper"] == row["actual_success"])
-            row["correct"] = bool(row["predicted_success"] == row["actual_success"])
-            rows.append(row)
+            # Criterion 5: rehearsal pours of the task (other seeds than the scored pour after them).
+            trials += [Trial("rehearsal", f"{d.episode_id}_r{r}", int(d.scene),
+                             int(pr.rehearsal_seed) + 7919 * r + int(d.scene), m, **scenario) for r in range(rehearsals)]
+            trials.append(Trial("prediction", d.episode_id, int(d.scene),
+                                int(pr.seed) + 7919 * (d.repeat + 1) + int(d.scene), m, **scenario))
+            pending.append((demo, m, reading, tolerance, offset, mine, cap))
+    records, _ = run_trials(bundle_dir, trials, physics, tuple(cfg.world.resolution), workers=workers,
+                            progress=True)
+    per_task = rehearsals + 1
+    rows = []
+    for i, (demo, m, reading, tolerance, offset, mine, cap) in enumerate(pending):
+        pours = records.iloc[i * per_task:(i + 1) * per_task]
+        wins = int(pours.success.iloc[:rehearsals].sum())
+        res = pours.iloc[rehearsals]
+        fired = _fired(mine, DEMONSTRATION_CRITERIA) + ([] if rehearsal_predicts_success(wins, rehearsals) else [5])
+        row = {**demo, "method": m, "goal_reading": reading.what, "goal_offset_frames": offset,
+               "goal_tolerance_frames": tolerance, "first_violation": mine[0].detail if mine else "",
+               "rehearsal_successes": wins, "rehearsals": rehearsals, "criteria": " ".join(map(str, fired)),
+               "predicted_success_paper": not set(fired) & set(PAPER_CRITERIA),
+               "predicted_success_demonstration": not set(fired) & set(DEMONSTRATION_CRITERIA),
+               "predicted_success": not fired,
+               "actual_success": bool(res.success), "actual_failure": res.failure_causes,
+               "actual_fill": res.fill_fraction, "capacity_ml": cap}
+        row["correct_paper"] = bool(row["predicted_success_paper"] == row["actual_success"])
+        row["correct"] = bool(row["predicted_success"] == row["actual_success"])
+        rows.append(row)
     table = pd.DataFrame(rows)
     plot_prediction_sheet(graphs, table, n, out_dir / "prediction_sheet.png")
     summary = {"methods": {m: prediction_scores(table[table.method == m]) for m in methods},
+               "by_source": {src: {m: prediction_scores(g[g.method == m]) for m in methods}
+                             for src, g in table.groupby("source", sort=False)},
                "criteria": {str(c): text for c, text in CRITERIA.items()},
                "criterion_4": {m: {"reading": readings[m].what, "tolerance_frames": tol, "quantile": float(pr.goal_quantile),
                                    "held_out_demonstrations": held_out} for m, (tol, held_out) in tolerances.items()},
                "criterion_5": {"rehearsals": rehearsals}}
+    if "drawn" in summary["by_source"]:
+        plot_criteria(summary["by_source"]["drawn"], out_dir / "criteria_drawn.png",
+                      f"failure prediction on {int(pr.drawn.scenes)} tasks of the {pr.drawn.draw} draw")
     return summary, table
 
 
 def prediction_scores(table: pd.DataFrame) -> dict:
     """One method's predictions scored: with every criterion (the headline), with the paper's three,
     with the demonstration's four; and per criterion, the tasks it flagged, how many of them failed,
-    and the failures it alone foresaw."""
+    the failures it alone foresaw, and its precision (flagged tasks that failed) and recall
+    (failures it flagged), each with its 95 % interval."""
     actual = table.actual_success.to_numpy(bool)
     fired = [set(map(int, str(c).split())) if isinstance(c, str) and c else set() for c in table.criteria]
     by = {}
@@ -228,11 +267,40 @@ def prediction_scores(table: pd.DataFrame) -> dict:
         flagged = np.array([c in f for f in fired], bool)
         alone = np.array([f == {c} for f in fired], bool)
         by[str(c)] = {"flagged": int(flagged.sum()), "flagged_and_failed": int((flagged & ~actual).sum()),
-                      "failures_only_it_foresaw": int((alone & ~actual).sum())}
+                      "failures_only_it_foresaw": int((alone & ~actual).sum()),
+                      **precision_recall(~flagged, actual)}
     return {**score(table.predicted_success.to_numpy(bool), actual),
             "paper_criteria": score(table.predicted_success_paper.to_numpy(bool), actual),
             "demonstration_criteria": score(table.predicted_success_demonstration.to_numpy(bool), actual),
             "by_criterion": by}
+
+
+def plot_criteria(scores: dict, out: Path, title: str) -> Path:
+    """Per criterion and method: precision and recall of its failure predictions, with 95 %
+    intervals (a criterion that flagged nothing has no precision: no bar)."""
+    plt = pyplot()
+    methods = list(scores)
+    crits = [c for c in map(str, CRITERIA) if c != "0"] + ["all"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.2), sharey=True)
+    width = 0.8 / len(methods)
+    for ax, key in zip(axes, ("precision", "recall")):
+        for j, m in enumerate(methods):
+            s = scores[m]
+            vals = [s["by_criterion"][c] if c != "all" else s for c in crits]
+            x = np.arange(len(crits)) + (j - (len(methods) - 1) / 2) * width
+            y = np.array([np.nan if v[key] is None else v[key] for v in vals], float)
+            lo = np.array([np.nan if v[key] is None else v[key] - v[f"{key}_ci95"][0] for v in vals], float)
+            hi = np.array([np.nan if v[key] is None else v[f"{key}_ci95"][1] - v[key] for v in vals], float)
+            ax.bar(x, np.nan_to_num(y), width, yerr=np.vstack([np.nan_to_num(lo), np.nan_to_num(hi)]), capsize=2,
+                   label=m)
+        ax.set_xticks(np.arange(len(crits)), [f"criterion {c}" if c != "all" else "every criterion" for c in crits],
+                      fontsize=7)
+        ax.set_ylim(0, 1.05)
+        ax.set_title(f"{key} (95 % interval)", fontsize=8)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return save_figure(fig, out)
 
 
 def plot_prediction_sheet(graphs: dict, table: pd.DataFrame, n_states: int, out: Path) -> Path:

@@ -143,12 +143,29 @@ def rehearsal_predicts_success(successes: int, rehearsals: int) -> bool:
 
 
 def score(predicted_success, actual_success) -> dict:
-    """How a set of predictions fared: right, failures foreseen, false alarms, and the count
-    right had every task been predicted to succeed (what a prediction must beat to say anything)."""
+    """How a set of predictions fared: right, failures foreseen, false alarms, the count right had
+    every task been predicted to succeed (what a prediction must beat to say anything), and the
+    precision and recall of its failure predictions (``precision_recall``)."""
     p = np.asarray(predicted_success, dtype=bool)
     a = np.asarray(actual_success, dtype=bool)
     n = len(p)
     return {"correct": int((p == a).sum()), "predictions": n, "accuracy": float((p == a).mean()) if n else float("nan"),
             "predicted_failures": int((~p).sum()), "actual_failures": int((~a).sum()),
             "failures_foreseen": int((~p & ~a).sum()), "false_alarms": int((~p & a).sum()),
-            "correct_if_all_predicted_to_succeed": int(a.sum())}
+            "correct_if_all_predicted_to_succeed": int(a.sum()), **precision_recall(p, a)}
+
+
+def precision_recall(predicted_success, actual_success) -> dict:
+    """A failure prediction's precision (of the tasks predicted to fail, the share that failed) and
+    recall (of the tasks that failed, the share predicted to), each with its 95 % Wilson interval;
+    None (and no interval) where nothing was predicted to fail, or nothing failed."""
+    from ehil.evaluation.online import wilson
+
+    p = ~np.asarray(predicted_success, dtype=bool)
+    a = ~np.asarray(actual_success, dtype=bool)
+    hit = int((p & a).sum())
+    out = {}
+    for key, n in (("precision", int(p.sum())), ("recall", int(a.sum()))):
+        out[key] = hit / n if n else None
+        out[f"{key}_ci95"] = list(wilson(hit, n)) if n else None
+    return out

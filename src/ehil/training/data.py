@@ -8,7 +8,10 @@ picture); evaluation uses every frame.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
+
+import cv2
 
 import lightning as L
 import numpy as np
@@ -32,12 +35,18 @@ class FrameDataset(Dataset):
         self.frames = torch.from_numpy(np.ascontiguousarray(frames))
         self.targets = torch.from_numpy(np.array(targets))
         self.augment = augment or {}
+        self.camera = CameraPipeline.from_config(self.augment)
 
     def __len__(self) -> int:
         return len(self.frames)
 
     def __getitem__(self, i):
-        x = self.frames[i].permute(2, 0, 1).float() / PIXEL_MAX
+        img = self.frames[i]
+        if self.camera.jpeg_p and float(torch.rand(())) < self.camera.jpeg_p:  # drawn only where set, as below
+            img = torch.from_numpy(jpeg_roundtrip(img.numpy(), self.camera.jpeg_quality_drawn()))
+        x = img.permute(2, 0, 1).float() / PIXEL_MAX
+        if self.camera.noise_p and float(torch.rand(())) < self.camera.noise_p:
+            x = x + torch.randn(x.shape) * (self.camera.noise_sigma_drawn() / PIXEL_MAX)
         a = self.augment
         if a.get("permute_channels", 0) and float(torch.rand(())) < a["permute_channels"]:
             # The scene's colours in another order: the same shapes and fills, another pairing of
@@ -57,6 +66,56 @@ class FrameDataset(Dataset):
                 dy, dx = torch.randint(-s, s + 1, (2,)).tolist()
                 x = torch.roll(x, (dy, dx), dims=(1, 2))
         return normalise(x), self.targets[i]
+
+
+def jpeg_roundtrip(rgb: np.ndarray, quality: int) -> np.ndarray:
+    """An RGB uint8 image as a JPEG of ``quality`` (libjpeg's 1-100) gives it back: the blocks and
+    ringing a compressed camera stream puts on a frame."""
+    ok, data = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise RuntimeError(f"JPEG encoding at quality {quality} failed")
+    return cv2.cvtColor(cv2.imdecode(data, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+
+
+@dataclass(frozen=True)
+class CameraPipeline:
+    """A real camera's pipeline as augmentation (issue 38): in a share ``jpeg_p`` of the frames, a
+    JPEG round trip at a quality drawn uniformly from ``jpeg_quality``; in a share ``noise_p``,
+    Gaussian noise of a standard deviation drawn from ``noise_sigma`` (grey levels of 255). Both
+    drawn from torch's generator, only where set (``augment.jpeg``, ``augment.noise``)."""
+
+    jpeg_p: float = 0.0
+    jpeg_quality: tuple[int, int] = (100, 100)
+    noise_p: float = 0.0
+    noise_sigma: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self):
+        for name in ("jpeg_p", "noise_p"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"augment.{name.split('_')[0]}.p: {getattr(self, name)}; a share of the frames, 0-1")
+        lo, hi = self.jpeg_quality
+        if not 1 <= lo <= hi <= 100:
+            raise ValueError(f"augment.jpeg.quality: {list(self.jpeg_quality)}; [low, high] within libjpeg's 1-100")
+        lo, hi = self.noise_sigma
+        if not 0.0 <= lo <= hi:
+            raise ValueError(f"augment.noise.sigma: {list(self.noise_sigma)}; [low, high] grey levels, 0 <= low <= high")
+
+    @classmethod
+    def from_config(cls, augment: dict) -> "CameraPipeline":
+        j, n = augment.get("jpeg") or {}, augment.get("noise") or {}
+        unknown = sorted(set(j) - {"p", "quality"}) + sorted(set(n) - {"p", "sigma"})
+        if unknown:
+            raise ValueError(f"augment.jpeg / augment.noise: unknown keys {unknown} (expected p, quality; p, sigma)")
+        return cls(float(j.get("p", 0.0)), tuple(int(q) for q in j.get("quality", (100, 100))),
+                   float(n.get("p", 0.0)), tuple(float(v) for v in n.get("sigma", (0.0, 0.0))))
+
+    def jpeg_quality_drawn(self) -> int:
+        lo, hi = self.jpeg_quality
+        return int(lo + int(torch.randint(0, hi - lo + 1, ())))
+
+    def noise_sigma_drawn(self) -> float:
+        lo, hi = self.noise_sigma
+        return lo + float(torch.rand(())) * (hi - lo)
 
 
 def camera_pose(x: torch.Tensor, c: dict) -> torch.Tensor:

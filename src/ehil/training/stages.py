@@ -371,6 +371,33 @@ def train_fill_dagger3(cfg, data_hash: str = "", run_id: str | None = None, fast
     return _train_fill_round(cfg, "fill_dagger3", data_hash, run_id, fast_dev_run)
 
 
+@seeded
+def train_hierarchy_dagger(cfg, kind: str, init_dir, out_dir, folders, epochs: int, lr: float, data_hash: str = "",
+                           run_id: str | None = None, fast_dev_run: bool = False):
+    """F1 (``kind`` phase) or F2 (state) after a round of data aggregation of the robot's own frames
+    (the laboratory's ``ehil.evaluation.hierarchy_dagger``): the network in ``init_dir`` trained on
+    the demonstrations' frames and on ``folders``' frames with their labels, saved in ``out_dir``."""
+    if kind not in ("phase", "state"):
+        raise ValueError(f"train_hierarchy_dagger: kind {kind!r}; DAgger relabels F1 (phase) and F2 (state)")
+    folders = [Path(f) for f in folders]
+    init_path = vocabulary.model_path(init_dir, kind)
+    net, doc = io.load(init_path)
+    net.train()  # io.load gives it in eval mode, and Lightning keeps the mode it finds (batch norm's statistics)
+    t = cfg.train
+    data = PouringDataModule(paths(cfg)["dataset"], paths(cfg)["labels"], kind, t.batch_size, t.num_workers,
+                             t.frame_stride, to_dict(t.augment), None, int(cfg.seed), aggregated_dirs=folders,
+                             pin_memory=on_cuda(cfg))
+    module = ClassifierModule(net, float(lr), float(t.weight_decay), str(t.lr_schedule))
+    read = f"{data_hash}+{digest_files([f / name for f in folders for name in ('index.parquet', 'frames.npy')])}"
+    trainer = fit(cfg, f"dagger_{kind}", module, data, int(epochs), read, run_id, fast_dev_run)
+    extra = {k: v for k, v in doc.items() if k == "initialised_from_phase"}
+    path = save_model(vocabulary.model_path(out_dir, kind), net, kind, cfg, initialised_from=str(init_path),
+                      aggregated={"folders": [str(f) for f in folders],
+                                  "frames": int(sum(len(pd.read_parquet(f / "index.parquet", columns=["sample"]))
+                                                    for f in folders))}, **extra)
+    return net, trainer, path
+
+
 def action_features(cfg, state_net, split: str, stride: int):
     """(features, omega) for one split: frames of the action phases, through the frozen f(.)."""
     dm = datamodule(cfg, "omega", phases=list(cfg.train.action_phases), augment=False)

@@ -26,6 +26,8 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from ehil.vocabulary.scenes import id_ranges
+
 FORMAT_VERSION = 1
 VIDEO = "video.mp4"
 KINEMATICS = "kinematics.csv"
@@ -210,7 +212,7 @@ def _check_meta(chk: EpisodeCheck, known_scenes, fps: float) -> None:
     if meta["tilt_axis"] not in TILT_AXES:
         chk.add(META, "tilt_axis", f"{meta['tilt_axis']!r} is not one of {TILT_AXES}")
     if known_scenes is not None and meta["scene"] not in known_scenes:
-        chk.add(META, "scene", f"unknown scene {meta['scene']} (known: {min(known_scenes)}-{max(known_scenes)})")
+        chk.add(META, "scene", f"unknown scene {meta['scene']} (known: {id_ranges(known_scenes)})")
     if not math.isclose(float(meta["fps"]), fps, rel_tol=1e-3):
         chk.add(META, "fps", f"frame rate {meta['fps']} is not the pipeline's {fps:g} Hz")
     res = meta["resolution"]

@@ -30,8 +30,22 @@ def catalogue() -> dict[int, dict]:
 
 
 def scene_ids() -> list[int]:
-    """The known scene ids (what the episode validator accepts)."""
-    return sorted(catalogue())
+    """The known scene ids (what the episode validator accepts): the catalogue's and every draw's
+    (a drawn scene's id is its seed, so a recording of one names it as a listed scene is named)."""
+    return sorted({*catalogue(), *(i for band in draws().values() for i in band)})
+
+
+def id_ranges(ids) -> str:
+    """Sorted ids as runs: ``1-34, 1000-2999``."""
+    ids = sorted(set(int(i) for i in ids))
+    runs, start = [], None
+    for k, i in enumerate(ids):
+        if start is None:
+            start = i
+        if k + 1 == len(ids) or ids[k + 1] != i + 1:
+            runs.append(f"{start}-{i}" if i > start else f"{i}")
+            start = None
+    return ", ".join(runs)
 
 
 @lru_cache(maxsize=1)
