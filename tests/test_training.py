@@ -153,10 +153,13 @@ def test_the_camera_pose_augmentation_moves_turns_and_zooms_the_picture(train_cf
     assert float(camera_pose(x, {"zoom": [0.8, 0.8]})[0].sum()) == pytest.approx(64 * 0.64, rel=0.05)  # zoomed out
     turned = camera_pose(x, {"rotate_deg": 45, "zoom": [1.0, 1.0]})  # some angle up to 45 degrees: still a square
     assert float(turned[0].sum()) == pytest.approx(64, rel=0.05) and float(turned[0, 20, 30]) == pytest.approx(1.0)
-    # Only train_fill_dagger3 reads it (train.fill_dagger3.augment), on top of the fill network's augmentation.
-    camera = OmegaConf.to_container(train_cfg.train.fill_dagger3.augment.camera)
-    assert stages.round_augment(train_cfg, "fill_dagger3") == {**stages.fill_augment(train_cfg), "camera": camera}
-    assert "camera" not in stages.round_augment(train_cfg, "fill_dagger2") and "camera" not in stages.fill_augment(train_cfg)
+    # Only train_fill_dagger3 reads it (train.fill_dagger3.augment), on top of the fill network's augmentation,
+    # beside a real camera's pipeline (its JPEG and noise: ehil.training.data.CameraPipeline).
+    own = OmegaConf.to_container(train_cfg.train.fill_dagger3.augment)
+    assert set(own) == {"camera", "jpeg", "noise"}
+    assert stages.round_augment(train_cfg, "fill_dagger3") == {**stages.fill_augment(train_cfg), **own}
+    for other in (stages.round_augment(train_cfg, "fill_dagger2"), stages.fill_augment(train_cfg)):
+        assert not {"camera", "jpeg", "noise"} & set(other)
 
 
 def test_a_restored_training_keeps_every_epochs_curves(train_cfg, tmp_path):
