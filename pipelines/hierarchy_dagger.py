@@ -68,7 +68,8 @@ def main() -> None:
     for g in plans:
         mine = done[done.group == g].drop(columns="group")
         reference = pd.read_csv(references[g] / "trials.csv")
-        suites[g] = {NAME: rate(mine), **{m: paired_on(mine, reference, m) for m in ("ehil", shipped)}}
+        paired = {m: paired_on(mine, reference, m) for m in ("ehil", shipped)}
+        suites[g] = {"ehil": paired["ehil"], NAME: rate(mine), shipped: paired[shipped]}  # the order of the plot's bars
         for m, r in suites[g].items():
             rows.append({"suite": g, "method": m, "successes": r["successes"], "trials": r["trials"], "rate": r["rate"],
                          "ci95_low": r["ci95"][0], "ci95_high": r["ci95"][1]})
