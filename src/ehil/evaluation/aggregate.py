@@ -152,13 +152,8 @@ def aggregate_round(cfg, models_dir, labels_dir, network: str = "fill_dagger",
     a bundle of the rollouts' method exported from ``models_dir`` by the `export` stage's code (with
     the tuned lambda), its rollouts on the configured scenes, the kept views written to
     ``out_dir``. Returns records, index and summary."""
-    import tempfile
-
     from ehil.config import to_dict
-    from ehil.deploy.export import write_bundle
-    from ehil.evaluation.lambda_tuning import read_tuned_lambda
-    from ehil.policy.constraints import limits_from_labels
-    from ehil.policy.methods import get_method, read_demonstrators
+    from ehil.policy.methods import get_method
     from ehil.sim.world import PhysicsConfig
 
     node = cfg.train[network]
@@ -171,11 +166,7 @@ def aggregate_round(cfg, models_dir, labels_dir, network: str = "fill_dagger",
     round_number = 1 + len(node.get("earlier_rollouts") or ())
     trials = plan_rollouts(r.scenes, int(r.trials_per_scene), int(cfg.seed), int(r.seed_offset), method.name,
                            round_number, list(r.get("situations") or ["empty"]), int(cfg.data.label.n_states))
-    limits = limits_from_labels(labels_dir, cfg.deploy.alpha_quantile)
-    with tempfile.TemporaryDirectory() as tmp:
-        write_bundle(tmp, models_dir, limits, read_tuned_lambda(models_dir), cfg.data.ingest.resolution,
-                     int(cfg.data.ingest.fps), methods=(method,),
-                     demonstrators=read_demonstrators(labels_dir))
+    with online.exported_bundle(cfg, models_dir, labels_dir, (method,), demonstrators_required=True) as tmp:
         records, index = collect(tmp, trials, r.out_dir, views.pop(), int(r.keep_stride), float(r.keep_above),
                                  PhysicsConfig(**to_dict(cfg.world.physics)), cfg.world.resolution,
                                  int(cfg.evaluate.workers), progress)

@@ -147,29 +147,23 @@ def paired_on(records: pd.DataFrame, reference: pd.DataFrame, method: str) -> di
 
 def test_accuracy(models_dir, dataset, labels: pd.DataFrame) -> dict:
     """F1's and F2's per-frame accuracy on the label stage's test split (demonstrations no network
-    trained on): Table III's figures."""
+    trained on): Table III's figures, from the paper's EHIL's own offline predictions."""
     from ehil.data.ingest import load_frames
-    from ehil.models import io
-    from ehil.models.inference import predict
-    from ehil.vocabulary import model_path
+    from ehil.policy.methods import get_method
 
+    ehil = get_method("ehil")
     test = labels[labels.split == "test"]
-    frames, samples = load_frames(dataset), test["sample"].to_numpy()
-    return {kind: float((predict(io.load(model_path(models_dir, kind))[0], frames, samples).argmax(1)
-                         == test[kind].to_numpy()).mean()) for kind in ("phase", "state")}
+    pred = ehil.predict_offline(ehil.load_networks(models_dir), {"frame": load_frames(dataset)}, test["sample"].to_numpy())
+    return {kind: float((pred[f"{kind}_pred"] == test[kind].to_numpy()).mean()) for kind in ("phase", "state")}
 
 
 def aggregate(cfg, models_dir, labels_dir, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     """The round: a bundle of the paper's EHIL exported from ``models_dir`` by the `export` stage's
     code (with the tuned lambda), its rollouts (``plan``), the kept frames written to
     ``<out_dir>/rollouts``. Returns records, index and summary."""
-    import tempfile
     from pathlib import Path
 
     from ehil.config import to_dict
-    from ehil.deploy.export import write_bundle
-    from ehil.evaluation.lambda_tuning import read_tuned_lambda
-    from ehil.policy.constraints import limits_from_labels
     from ehil.policy.methods import read_demonstrators
     from ehil.sim.world import PhysicsConfig
 
@@ -177,10 +171,7 @@ def aggregate(cfg, models_dir, labels_dir, progress: bool = True) -> tuple[pd.Da
     r = node.rollouts
     n = int(cfg.data.label.n_states)
     demonstrators = read_demonstrators(labels_dir)
-    limits = limits_from_labels(labels_dir, cfg.deploy.alpha_quantile)
-    with tempfile.TemporaryDirectory() as tmp:
-        write_bundle(tmp, models_dir, limits, read_tuned_lambda(models_dir), cfg.data.ingest.resolution,
-                     int(cfg.data.ingest.fps), methods=("ehil",), demonstrators=demonstrators)
+    with online.exported_bundle(cfg, models_dir, labels_dir, ("ehil",), demonstrators_required=True) as tmp:
         records, index = collect(tmp, plan(cfg), Path(node.out_dir) / "rollouts", demonstrators["retreat_fill"], n,
                                  int(r.keep_stride), float(r.keep_above), float(cfg.data.label.flow_threshold_ml_s),
                                  PhysicsConfig(**to_dict(cfg.world.physics)), cfg.world.resolution,

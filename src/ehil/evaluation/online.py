@@ -14,6 +14,7 @@ the networks see what they were trained on; only the video compression is skippe
 
 from __future__ import annotations
 
+import contextlib
 import math
 import tempfile
 from dataclasses import asdict
@@ -204,16 +205,25 @@ def evaluate_models(cfg, models_dir, labels_dir, trials: list[Trial], methods=("
     (into a temporary folder), so what is evaluated is what is shipped: with the lambda that
     tune_lambda chose for these networks (``<models_dir>/lambda.json``). Returns the records,
     the traces and the bundle's file checksums."""
-    limits = limits_from_labels(labels_dir, cfg.deploy.alpha_quantile)
-    lam = read_tuned_lambda(models_dir) if any(get_method(m).uses_lambda for m in methods) else None
-    ev = cfg.evaluate
-    with tempfile.TemporaryDirectory() as tmp:
-        write_bundle(tmp, models_dir, limits, lam, cfg.data.ingest.resolution, int(cfg.data.ingest.fps), methods=methods,
-                     demonstrators=read_demonstrators(labels_dir, required=False))
+    with exported_bundle(cfg, models_dir, labels_dir, methods) as tmp:
         files = read_manifest(tmp)["files"]
         records, traces = run_trials(tmp, trials, PhysicsConfig(**to_dict(cfg.world.physics)), cfg.world.resolution,
-                                     int(ev.workers), video_dir, progress)
+                                     int(cfg.evaluate.workers), video_dir, progress)
     return records, traces, files
+
+
+@contextlib.contextmanager
+def exported_bundle(cfg, models_dir, labels_dir, methods, demonstrators_required: bool = False):
+    """A bundle of ``methods`` exported from ``models_dir`` by the `export` stage's code into a
+    temporary folder (yielded, removed after): the safety limits from the labels, the lambda that
+    tune_lambda chose (where a method uses one) and the demonstrators' statistics (refused where
+    ``demonstrators_required`` and the label stage wrote none)."""
+    limits = limits_from_labels(labels_dir, cfg.deploy.alpha_quantile)
+    lam = read_tuned_lambda(models_dir) if any(get_method(m).uses_lambda for m in methods) else None
+    with tempfile.TemporaryDirectory() as tmp:
+        write_bundle(tmp, models_dir, limits, lam, cfg.data.ingest.resolution, int(cfg.data.ingest.fps), methods=methods,
+                     demonstrators=read_demonstrators(labels_dir, required=demonstrators_required))
+        yield Path(tmp)
 
 
 # --- summaries ---------------------------------------------------------------------------------

@@ -173,9 +173,8 @@ def prediction_experiment(cfg, models_dir: Path, bundle_dir: Path, out_dir: Path
     tolerances = {m: goal_tolerance_from_offline(offline_predictions, r, float(pr.goal_quantile))
                   for m, r in readings.items()}
     views = {r.view: cfg.data[f"{r.view}_view"] for r in readings.values() if r.view}
-    demos = record_task_demonstrations([{k: v for k, v in t.items() if k != "source"} for t in tasks], int(pr.repeats),
-                                       int(pr.seed), out_dir, cfg.world.resolution, cfg.data.ingest.resolution, physics,
-                                       n, pipeline_seed=int(cfg.seed), views=views)
+    demos = record_task_demonstrations(tasks, int(pr.repeats), int(pr.seed), out_dir, cfg.world.resolution,
+                                       cfg.data.ingest.resolution, physics, n, pipeline_seed=int(cfg.seed), views=views)
     labels = pd.read_parquet(out_dir / "labelled" / "labels.parquet")
     frames = {None: load_frames(out_dir / "dataset"), **{v: load_frames(out_dir / f"dataset_{v}_view") for v in views}}
     fill = fill_fractions(out_dir / "dataset") if any(r.truth == "fill" for r in readings.values()) else None

@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 
 from ehil.sim.geometry import ML
+from ehil.vocabulary.video import jpeg_roundtrip
 
 # BGR, as OpenCV draws.
 CONTAINER_COLORS = {
@@ -366,8 +367,7 @@ class Renderer:
             k, dy, dx = gen.integers(0, (4, NOISE_PAD, NOISE_PAD))
             frame = cv2.add(frame, bank[k, dy:dy + self.h, dx:dx + self.w], dtype=cv2.CV_8U)
         if self.jpeg_quality is not None:  # compressed on the camera, decoded on the host
-            ok, data = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
-            frame = cv2.imdecode(data, cv2.IMREAD_COLOR)
+            frame = jpeg_roundtrip(frame, self.jpeg_quality)
         if self.delay:  # the controller gets the frame taken `delay` steps ago (the first, until there is one)
             self.delayed.append(frame)
             if len(self.delayed) > self.delay + 1:

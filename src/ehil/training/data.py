@@ -23,7 +23,7 @@ from torch.utils.data import ConcatDataset, DataLoader, Dataset
 from ehil.data.ingest import load_frames
 from ehil.data.label import add_tilt_ahead, fill_fractions
 from ehil.models.inference import normalise
-from ehil.vocabulary import PIXEL_MAX, on_stride
+from ehil.vocabulary import PIXEL_MAX, on_stride, video
 
 TARGETS = ("phase", "state", "omega", "tilt", "tilt_ahead", "fill")
 
@@ -69,12 +69,9 @@ class FrameDataset(Dataset):
 
 
 def jpeg_roundtrip(rgb: np.ndarray, quality: int) -> np.ndarray:
-    """An RGB uint8 image as a JPEG of ``quality`` (libjpeg's 1-100) gives it back: the blocks and
-    ringing a compressed camera stream puts on a frame."""
-    ok, data = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
-    if not ok:
-        raise RuntimeError(f"JPEG encoding at quality {quality} failed")
-    return cv2.cvtColor(cv2.imdecode(data, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    """An RGB uint8 image after a camera's JPEG at ``quality`` (``ehil.vocabulary.video.jpeg_roundtrip``,
+    which works in OpenCV's BGR: JPEG's colour transform depends on the channels' order)."""
+    return cv2.cvtColor(video.jpeg_roundtrip(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), quality), cv2.COLOR_BGR2RGB)
 
 
 @dataclass(frozen=True)

@@ -88,6 +88,18 @@ class VideoWriter:
             self.path.unlink(missing_ok=True)
 
 
+def jpeg_roundtrip(bgr: np.ndarray, quality: int) -> np.ndarray:
+    """A BGR uint8 frame as a JPEG of ``quality`` (libjpeg's 1-100) gives it back: what a camera's
+    MJPEG stream does to a frame, compressed on the camera and decoded on the host (the world's
+    ``mjpeg`` degradation, and the training's augmentation for it)."""
+    import cv2
+
+    ok, data = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise RuntimeError(f"JPEG encoding at quality {quality} failed")
+    return cv2.imdecode(data, cv2.IMREAD_COLOR)
+
+
 def write_video(path, frames, fps: float, **kw) -> Path:
     """Every RGB frame of ``frames`` (an iterable) as one H.264 MP4."""
     with VideoWriter(path, fps, **kw) as w:
