@@ -574,4 +574,28 @@ laboratory:
     - report
     suites:
     - success
+  act:
+    network:
+      chunk: 40
+      d_model: 64
+      heads: 4
+      encoder_layers: 1
+      decoder_layers: 1
+      feedforward: 128
+      dropout: 0.1
+    epochs: 6
+    loss: l1
+    ensemble_m: 0.01
+    lead: 20
+  baselines:
+    out_dir: data/baselines
+    methods:
+    - ehil
+    - bc
+    - bc_long_horizon
+    - act
+    suites:
+    - success
+  bc_long_horizon:
+    horizon_s: 1.0
 profile: default

@@ -4,7 +4,8 @@ EHIL, BC, EHIL with F2 on the target's view (ehil_target_view) and EHIL with the
 (ehil_fill_stop; ehil_fill_dagger, ehil_fill_paced, ehil_fill_stall, ehil_fill_reckon,
 ehil_fill_reckon_dagger2, ehil_fill_lead, ehil_fill_lead_dagger3, ehil_fill_tilt_back,
 ehil_fill_stream_tilt and ehil_fill_ends_pour run the same networks' shapes; the last is not
-timed), per profile, on one CPU core. Networks are untrained (random weights): the cost does not
+timed), and the laboratory's baselines (bc_long_horizon, BC's network; act, the ACT-style policy
+with its temporal ensembling), per profile, on one CPU core. Networks are untrained (random weights): the cost does not
 depend on the weights. The last line is the figures as JSON.
 
     python benchmarks/control_latency.py [--steps 300] [--profiles default,paper]
@@ -29,10 +30,10 @@ from ehil.deploy.export import write_bundle
 from ehil.deploy.runtime import Runtime
 from ehil.models import io
 from ehil.policy.constraints import SafetyLimits
-
 from ehil.policy.methods import known_methods
+from ehil.training.stages import act_model_cfg
 
-METHODS = tuple(known_methods())  # the paper's and every preset of conf/method
+METHODS = tuple(known_methods(laboratory=True))  # the paper's, every preset and the laboratory's baselines
 STATS = {"n_states": 8, "omega_bounds_per_state": {str(s): [-1.0, 1.0] for s in range(10)},
          "theta_bounds_per_phase": {str(c): [0.0, 1.5] for c in range(4)}, "omega_approach": 0.5, "omega_leave": -0.6}
 
@@ -47,12 +48,17 @@ def bundle_for(profile: str, out: Path) -> tuple[Path, tuple[int, int], tuple[in
     for kind, net, extra in (("phase", io.build("phase", model_cfg, n), {}), ("state", state, {}),
                              ("action", io.build("action", model_cfg, n, state.embed_features), {"output_scale": 0.1}),
                              ("bc", io.build("bc", model_cfg, n), {"output_scale": 1.0, "horizon_s": 0.4}),
+                             ("bc_long_horizon", io.build("bc", model_cfg, n), {"output_scale": 1.0, "horizon_s": 1.0}),
                              ("state_target", io.build("state", model_cfg, n), {"view": view}),
                              *((kind, io.build("fill", model_cfg, n),
                                 {"view": view})
                                for kind in ("fill", "fill_dagger", "fill_dagger2", "fill_dagger3"))):
-        arch = "state" if kind == "state_target" else "fill" if kind.startswith("fill") else kind  # its architecture
+        arch = ("state" if kind == "state_target" else "fill" if kind.startswith("fill") else
+                "bc" if kind.startswith("bc") else kind)  # its architecture
         io.save(out / "models" / kind / "model.pt", net, arch, model_cfg, n, **extra)
+    a = cfg.laboratory.act
+    io.save(out / "models" / "act" / "model.pt", io.build("act", act_model_cfg(cfg), n), "act", act_model_cfg(cfg), n,
+            output_scale=1.0, chunk=int(a.network.chunk), ensemble_m=float(a.ensemble_m), lead=int(a.lead))
     write_bundle(out / "bundle", out / "models", SafetyLimits.from_stats(STATS, alpha_max=3.5), 0.2,
                  cfg.data.ingest.resolution, methods=METHODS,
                  demonstrators={"retreat_fill": 0.93, "overshoot": 0.03, "episodes": 1})

@@ -52,7 +52,7 @@ def main(argv=None) -> None:
     if stage == "ablation":
         a = ev.ablation
         out, name, suites = Path(a.out_dir), "ablation", tuple(a.suites)
-        methods = list(a.methods) if a.get("methods") else known_methods()
+        methods = list(a.methods) if a.get("methods") else known_methods(laboratory=True)
     else:
         out, name, suites, methods = Path(ev.out_dir), "online", tuple(ev.suites), list(cfg.deploy.methods)
     out.mkdir(parents=True, exist_ok=True)

@@ -137,6 +137,8 @@ stages:
       - ${train.out_dir}/state
       - ${train.out_dir}/action
       - ${train.out_dir}/bc
+      - ${train.out_dir}/act  # the ACT-style baseline (stage train_act)
+      - ${train.out_dir}/bc_long_horizon  # BC's honest best (stage train_bc_long_horizon)
       - ${train.out_dir}/state_target
       - ${train.out_dir}/fill
       - ${train.out_dir}/fill_dagger
@@ -286,9 +288,140 @@ stages:
       - metrics/hierarchy_dagger.json:
           cache: false
 
+  train_act:  # the ACT-style baseline (issue 36): the policy a user would pick instead of the paper's BC
+    wdir: ..
+    cmd: python pipelines/train_act.py
+    deps:
+      - pipelines/train_act.py
+      - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/training
+      - ${data.ingest.out_dir}
+      - ${data.label.out_dir}
+    params:
+      - seed
+      - model  # its trunk (its transformer and chunk: laboratory.act.network)
+      - train  # its frames, augmentation and optimiser, as BC's
+      - trainer
+      - laboratory.act
+      - data.label.n_states
+    outs:
+      - ${train.out_dir}/act
+      - metrics/train_act.json:
+          cache: false
+
+  train_bc_long_horizon:  # the paper's BC on the tilt further ahead (issue 36): its honest best
+    wdir: ..
+    cmd: python pipelines/train_bc_long_horizon.py
+    deps:
+      - pipelines/train_bc_long_horizon.py
+      - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/training
+      - ${data.ingest.out_dir}
+      - ${data.label.out_dir}
+    params:
+      - seed
+      - model
+      - train  # the paper's BC's frames, augmentation, optimiser and epochs
+      - trainer
+      - laboratory.bc_long_horizon
+      - data.ingest.fps  # its horizon in frames
+      - data.label.n_states
+    outs:
+      - ${train.out_dir}/bc_long_horizon
+      - metrics/train_bc_long_horizon.json:
+          cache: false
+
+  baselines:  # the baselines a reviewer asks for (issue 36): the paper's EHIL and BC, the ACT-style policy, same trials
+    wdir: ..
+    cmd: python pipelines/baselines.py
+    deps:
+      - pipelines/baselines.py
+      - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/policy
+      - src/ehil/deploy/__init__.py
+      - src/ehil/deploy/bundle.py
+      - src/ehil/deploy/export.py
+      - src/ehil/deploy/runtime.py
+      - src/ehil/rollout
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/online.py
+      - src/ehil/evaluation/lambda_tuning.py
+      - src/ehil/evaluation/rule_ablation.py
+      - src/ehil/evaluation/baselines.py
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+      - ${train.out_dir}/action
+      - ${train.out_dir}/bc
+      - ${train.out_dir}/act
+      - ${train.out_dir}/bc_long_horizon
+      - ${train.out_dir}/lambda.json
+      - conf/method/bc_long_horizon.yaml
+    params:
+      - world
+      - deploy.alpha_quantile
+      - evaluate  # the product's suites, their trials and seeds
+      - laboratory.baselines
+      - data.ingest.resolution
+      - data.ingest.fps
+      - data.label.n_states
+    outs:
+      - breakdowns/baselines.json:  # the whole document; metrics/baselines.json holds its headline
+          cache: false
+      - ${laboratory.baselines.out_dir}
+      - plots/baselines_success.png
+      - metrics/baselines.json:
+          cache: false
+    plots:
+      - plots/baselines_success.csv:
+          template: success_by_method
+          x: rate
+          y: case
+
 plots:
   - ../plots/world_failure_modes.png
   - ../plots/diagnose_ladder.png
   - ../plots/ablation_success.png
   - ../plots/rule_ablation.png
   - ../plots/hierarchy_dagger.png
+  - ../plots/baselines_success.png

@@ -96,6 +96,27 @@ def dataset(recorded, tmp_path_factory):
     return out
 
 
+def smoke_training_cfg(dataset, smoke_cfg, root):
+    """The smoke config over the recorded episodes' dataset, labelled under ``root`` with scene 18 as
+    the test split (one pour per scene leaves no test episode by the split's rule), its models and
+    checkpoints under ``root``."""
+    import pandas as pd
+    from omegaconf import OmegaConf
+
+    from ehil.data.label import label_dataset
+
+    root = Path(root)
+    label_dataset(dataset, root / "labelled", 8, [1, 3, 9, 18], 0.25)
+    path = root / "labelled" / "labels.parquet"
+    labels = pd.read_parquet(path)
+    labels.loc[labels.scene == 18, "split"] = "test"
+    labels.to_parquet(path)
+    return OmegaConf.merge(smoke_cfg, {
+        "data": {"ingest": {"out_dir": str(dataset)}, "label": {"out_dir": str(root / "labelled")}},
+        "train": {"out_dir": str(root / "models"), "checkpoints_dir": str(root / "checkpoints")},
+        "trainer": {"enable_progress_bar": False}})
+
+
 def write_untrained_networks(models_dir, model_cfg: dict, n_states: int, view: dict | None = None) -> Path:
     """Untrained networks of every kind (and, with ``view``, the target-view F2 and the fill networks) under ``models_dir``,
     saved as the training stages save them: what export and the runtime cannot tell from trained ones."""

@@ -19,7 +19,8 @@ STAGES = ("episodes", "ingest", "ingest_target_view", "label", "train_phase", "t
           "train_state_target", "train_fill", "train_action", "train_bc", "evaluate_offline", "tune_lambda", "aggregate_fill",
           "train_fill_dagger", "aggregate_fill2", "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3",
           "evaluate_online", "export", "explain")
-RESEARCH = ("world_failure_modes", "ablation", "rule_ablation", "diagnose", "hierarchy_dagger")  # the laboratory's pipeline, research/dvc.yaml
+RESEARCH = ("world_failure_modes", "ablation", "rule_ablation", "diagnose", "hierarchy_dagger", "train_act",
+            "train_bc_long_horizon", "baselines")  # the laboratory's pipeline, research/dvc.yaml
 METHOD_DOCUMENTS = ("success", "adaptability", "manipulability", "robustness")  # evaluate_online's figures per method
 
 
@@ -199,9 +200,16 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     # the ablation: every method on the product's success trials, and the paper's EHIL against lambda
     ablation = json.loads((proj / "breakdowns/ablation.json").read_text())
     online_doc = json.loads((proj / "breakdowns/online.json").read_text())
-    assert len(ablation["success"]) == 15 and ablation["lambda_ablation"]["0.3"]["trials"] == 1
+    assert len(ablation["success"]) == 17 and ablation["lambda_ablation"]["0.3"]["trials"] == 1
     for m in online_doc["success"]:  # the product's methods: the same trials, the same outcomes
         assert ablation["success"][m]["overall"] == online_doc["success"][m]["overall"], m
+    # the baselines: the paper's EHIL and BC, BC at its honest best, the ACT-style policy, on the product's trials
+    base = json.loads((proj / "breakdowns/baselines.json").read_text())
+    assert set(base["success"]) == {"ehil", "bc", "bc_long_horizon", "act"} == set(base["pour_ends"])
+    for m in ("ehil", "bc"):  # the paper's: the same trials, the same outcomes as evaluate_online's
+        assert base["success"][m]["overall"] == online_doc["success"][m]["overall"], m
+    assert {r["method"] for r in base["against_ehil"]} == set(base["success"])
+    assert (proj / "models/act/model.pt").is_file() and (proj / "models/bc_long_horizon/model.pt").is_file()
     # the rule ablation: the shipped method, each rule left out, the paper's EHIL, on the design draw alone
     rules = json.loads((proj / "breakdowns/rule_ablation.json").read_text())
     assert rules["draw"] == "design" and set(rules["methods"]) == {"ehil_fill_ends_pour", "ehil"}

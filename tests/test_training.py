@@ -1,11 +1,9 @@
 """Lightning training of each hierarchy on a tiny labelled dataset."""
 
-import pandas as pd
 import pytest
 import torch
 from omegaconf import OmegaConf
 
-from ehil.data.label import label_dataset
 from ehil.models import io
 from ehil.training import stages
 from ehil.training.data import PouringDataModule
@@ -14,17 +12,9 @@ from ehil.training.modules import ClassifierModule
 
 @pytest.fixture(scope="module")
 def train_cfg(dataset, smoke_cfg, tmp_path_factory):
-    root = tmp_path_factory.mktemp("train")
-    label_dataset(dataset, root / "labelled", 8, [1, 3, 9, 18], 0.25)
-    # One pour per scene leaves no test episode by the split's rule: hold scene 18's out by hand.
-    path = root / "labelled" / "labels.parquet"
-    labels = pd.read_parquet(path)
-    labels.loc[labels.scene == 18, "split"] = "test"
-    labels.to_parquet(path)
-    return OmegaConf.merge(smoke_cfg, {
-        "data": {"ingest": {"out_dir": str(dataset)}, "label": {"out_dir": str(root / "labelled")}},
-        "train": {"out_dir": str(root / "models"), "checkpoints_dir": str(root / "checkpoints")},
-        "trainer": {"enable_progress_bar": False}})
+    from conftest import smoke_training_cfg
+
+    return smoke_training_cfg(dataset, smoke_cfg, tmp_path_factory.mktemp("train"))
 
 
 def test_each_hierarchy_trains_with_fast_dev_run(train_cfg):

@@ -17,3 +17,37 @@ hierarchy_dagger:  # stage hierarchy_dagger: DAgger of the robot's own frames fo
   # both on rule_ablation's trials.
   draws: [design, report]
   suites: [success]
+act:  # stage train_act: the ACT-style baseline (issue 36; method act, ehil.models.networks.ActNet)
+  # Trained as BC is (train: its frames, augmentation, optimiser, batch), with ACT's own loss.
+  # chunk, lead: chosen on design trials (the success scenes at evaluate.seed=60000, 10 pours each: no
+  # suite's seed), of chunk 20 with lead 1, 5, 10, 15, 20 (8, 10, 24, 33, 41 of 80) and chunk 40 with
+  # lead 20, 30, 40 (48, 43, 13 of 80); the newest chunk alone (no ensembling) poured 0 (docs/baselines.md)
+  network:
+    chunk: 40  # the tilts of the next 40 control steps (1.6 s at 25 Hz) from one frame
+    d_model: 64  # the transformer's width (ACT: 512; sized for 2 CPU cores)
+    heads: 4
+    encoder_layers: 1  # over the trunk's last feature map, one token per cell (4 x 3 at 128x96)
+    decoder_layers: 1  # one query per step of the chunk
+    feedforward: 128
+    dropout: 0.1  # ACT's
+  epochs: 6  # as many as BC
+  loss: l1  # ACT's (Zhao et al. 2023)
+  # Temporal ensembling at run time: the tilt of the next step is the weighted mean of every chunk
+  # that predicts it, ACT's w_i = exp(-m i) with i = 0 the oldest (m = 0.01: nearly a plain mean).
+  ensemble_m: 0.01
+  # The robot heads for the ensembled tilt this many steps ahead, at the pace that reaches it then
+  # (1: the next step's tilt, as ACT executes its chunk; 20: 0.8 s ahead, as BC heads for its horizon).
+  lead: 20
+baselines:  # stage baselines: the baselines a reviewer asks for, on the product's suites' trials (issue 36)
+  out_dir: data/baselines
+  # the paper's EHIL and BC as they are, BC at its honest best, the ACT-style policy; the shipped method's figures on the
+  # same trials are evaluate_online's (the trials are the same: world seeds by scene and trial, not by method)
+  methods: [ehil, bc, bc_long_horizon, act]
+  # The success suite. BC and the ACT-style policy take no goal (Table V) and have no logical graph
+  # (Table IV, which the suites run for methods with one); add robustness for the camera's degradations
+  # (1,120 more trials for the four methods, about 30 minutes on 2 cores).
+  suites: [success]
+bc_long_horizon:  # stage train_bc_long_horizon: the paper's BC trained on the tilt further ahead (method bc_long_horizon)
+  # Chosen on design trials (the success scenes at evaluate.seed=60000, 10 pours each: no suite's seed)
+  # from 0.4 (the paper's BC, train.bc_horizon_s), 1.0 and 2.0 s: 7, 23 and 0 of 80 (docs/baselines.md).
+  horizon_s: 1.0

@@ -20,5 +20,9 @@ train:
     state: 30
     action: 50
     bc: 30
+laboratory:
+  act:  # ACT's own sizes (Zhao et al. 2023: d 512, 8 heads, 4 encoder and 7 decoder layers)
+    network: {chunk: 40, d_model: 512, heads: 8, encoder_layers: 4, decoder_layers: 7, feedforward: 3200, dropout: 0.1}
+    epochs: 30  # as BC
 trainer:
   accelerator: auto

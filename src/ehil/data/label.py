@@ -324,3 +324,20 @@ def add_tilt_ahead(labels: pd.DataFrame, horizon_frames: int) -> pd.DataFrame:
     labels["tilt_ahead"] = (labels.sort_values("frame").groupby("episode_id").tilt
                             .transform(lambda s: s.shift(-int(horizon_frames)).fillna(s.iloc[-1])))
     return labels
+
+
+def chunk_columns(chunk: int) -> list[str]:
+    """The columns ``add_tilt_chunk`` adds: tilt_ahead_1 .. tilt_ahead_<chunk>."""
+    return [f"tilt_ahead_{j}" for j in range(1, int(chunk) + 1)]
+
+
+def add_tilt_chunk(labels: pd.DataFrame, chunk: int) -> pd.DataFrame:
+    """The ACT-style baseline's target: the tilts of the next ``chunk`` frames of the same episode
+    (tilt_ahead_j, j frames later; past the episode's end its last tilt: the cup is put down)."""
+    if int(chunk) < 1:
+        raise ValueError(f"chunk {chunk}: at least one step ahead")
+    labels = labels.copy()
+    tilt = labels.sort_values("frame").groupby("episode_id").tilt
+    for j, col in enumerate(chunk_columns(chunk), start=1):
+        labels[col] = tilt.transform(lambda s, j=j: s.shift(-j).fillna(s.iloc[-1]))
+    return labels

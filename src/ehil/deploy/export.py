@@ -14,7 +14,7 @@ from torch.export import Dim
 from tqdm import tqdm
 
 from ehil.deploy.bundle import FORMAT, MANIFEST, SCHEMA_VERSION, manifest_digest, model_file, sha256, sign, signing_key
-from ehil.policy.methods import FillPacedEhil, get_method
+from ehil.policy.methods import METHODS, FillPacedEhil, get_method
 from ehil.vocabulary import FPS, PHASE_NAMES, PIXEL_MAX, PIXEL_MEAN, PIXEL_STD, state_names
 
 ONNX_OPSET = 18  # operators as of ONNX 1.13 (2022): every ONNX Runtime since 1.14 runs them
@@ -106,8 +106,9 @@ def write_bundle(out_dir, models_dir, limits, lam: float | None, resolution, fps
                   for name, v in views.items()},
         "classes": {"phase": list(PHASE_NAMES), "state": state_names(n_states)},
         "methods": [m.name for m in methods],
-        # Each preset's config: its fill network and its rules with every setting (the runtime builds it from these).
-        "method_configs": {m.name: m.config() for m in paced},
+        # Each preset's config (the runtime builds it from these): a fill-paced one's fill network and its
+        # rules with every setting, a BC one's network. The registered methods are named alone.
+        "method_configs": {m.name: m.config() for m in methods if m.name not in METHODS and hasattr(m, "config")},
         **({"demonstrators": {k: demonstrators[k] for k in ("retreat_fill", "overshoot", "episodes")}} if paced else {}),
         "models": {e.name: {**e.doc, "outputs": list(e.outputs)} for e in exported},
         "onnx_opset": ONNX_OPSET,

@@ -19,7 +19,15 @@ BEGIN, END = "<!-- results:begin (python -m ehil.evaluation.report --write READM
 # The paper's Table II (100 trials each, 50 seen and 50 unseen) and its Table III, for comparison.
 PAPER = {"ehil": {"seen": (48, 50), "unseen": (44, 50), "overall": (92, 100)},
          "bc": {"seen": (35, 50), "unseen": (24, 50), "overall": (59, 100)}}
-NAMES = {"ehil": "the paper's EHIL", "bc": "the paper's BC (ResNet)", "ehil_fill_ends_pour": "shipped: fill-paced EHIL"}
+NAMES = {"ehil": "the paper's EHIL", "bc": "the paper's BC (ResNet)", "ehil_fill_ends_pour": "shipped: fill-paced EHIL",
+         "bc_long_horizon": "BC at its best: 1 s horizon (laboratory)", "act": "ACT-style policy (laboratory)"}
+
+
+def takes_goal(method: str) -> bool:
+    """Whether a method can take a goal volume (EHIL's s_goal); BC and the ACT-style policy fill up."""
+    from ehil.policy.methods import Act, Bc, get_method
+
+    return not isinstance(get_method(method), (Bc, Act))
 
 
 def _cell(d: dict | None) -> str:
@@ -44,6 +52,15 @@ def headline_table(root: Path) -> str:
     online = json.loads((root / "breakdowns" / "online.json").read_text())
     offline = read_metrics("offline", root)["table3"]["test"]
     methods = list(online["success"])
+    lab = root / "breakdowns" / "baselines.json"  # the laboratory's baselines, on the same trials (issue 36)
+    if lab.is_file():
+        baselines = json.loads(lab.read_text())
+        order = [r["method"] for r in baselines.get("against_ehil", [])] or list(baselines["success"])
+        for m in (m for m in order if m not in methods and m in baselines["success"]):
+            methods.append(m)
+            for doc in ("success", "manipulability", "robustness"):
+                if m in baselines.get(doc, {}):
+                    online.setdefault(doc, {})[m] = baselines[doc][m]
     drawn = "drawn" in online
     head = ("| method | seen 17-20 | unseen 21-24 | overall | adaptability (Table IV) | goal volumes (Table V) "
             "| camera moved, lighting; camera pipeline: MJPEG, exposure, noise, late frame |" + (" drawn scenes (report draw) |" if drawn else ""))
@@ -53,8 +70,8 @@ def headline_table(root: Path) -> str:
         adapt = _cases(online.get("adaptability", {}).get(m, {}))
         manip = online.get("manipulability", {}).get(m)
         goal = _cases(manip) if manip else "-"
-        if m == "bc":  # BC has no goal input: it fills up whatever the goal
-            goal = f"takes none ({goal} by chance)"
+        if not takes_goal(m):  # no goal input: it fills up whatever the goal
+            goal = f"takes none ({goal} by chance)" if manip else "takes none"
         rob = online.get("robustness", {}).get(m, {})
         robust = ", ".join(_cases({k: rob[k]}) for k in ("camera_shift", "lighting") if k in rob) or "-"
         pipe = ", ".join(_cases({k: rob[k]}) for k in CAMERA_PIPELINE if k in rob)
@@ -77,6 +94,9 @@ def headline_table(root: Path) -> str:
         n = online["drawn"][methods[0]]["overall"]["trials"]
         note += (f" Drawn scenes: {n} trials of the report draw, scenes drawn from stated ranges that no design "
                  "step saw (docs/world.md).")
+    if lab.is_file():
+        note += (" The laboratory's baselines ran the success suite's trials alone (stage baselines, "
+                 "docs/baselines.md).")
     return "\n".join(rows) + "\n" + note
 
 

@@ -10,9 +10,9 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from ehil.models.networks import ActionNet, BCNet, FeatureTrunk, FillNet, PhaseNet, StateNet
+from ehil.models.networks import ActionNet, ActNet, BCNet, FeatureTrunk, FillNet, PhaseNet, StateNet
 
-KINDS = ("phase", "state", "action", "bc", "fill")
+KINDS = ("phase", "state", "action", "bc", "fill", "act")
 
 
 def build(kind: str, model_cfg: dict, n_states: int, in_features: int | None = None) -> nn.Module:
@@ -33,6 +33,10 @@ def build(kind: str, model_cfg: dict, n_states: int, in_features: int | None = N
         return BCNet(trunk(), tuple(model_cfg["action_head"]))
     if kind == "fill":  # F2's fully connected layers, one output
         return FillNet(trunk(), tuple(model_cfg["state_head"]))
+    if kind == "act":  # the ACT-style baseline (model.act: its transformer and chunk)
+        a = model_cfg["act"]
+        return ActNet(trunk(), int(a["chunk"]), int(a["d_model"]), int(a["heads"]), int(a["encoder_layers"]),
+                      int(a["decoder_layers"]), int(a["feedforward"]), float(a["dropout"]))
     raise ValueError(f"unknown network kind {kind!r} (expected one of {KINDS})")
 
 

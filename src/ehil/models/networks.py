@@ -13,6 +13,9 @@ F3 (ActionNet): fully connected layers + a linear output on f(.), f frozen.
 BC (BCNet): trunk + F3's fully connected layers, end to end, pixels -> angle.
 FillNet: trunk + F2's fully connected layers -> the target's fill V / V_all (not the paper's: the
 stop of method ehil_fill_stop reads it).
+ActNet: an ACT-style policy (Zhao et al. 2023, "action chunking with transformers"; not the
+paper's: the baseline a user would pick today): the trunk's feature map as tokens, a transformer
+encoder over them, a decoder whose queries are the steps of a chunk -> the next ``chunk`` tilts.
 """
 
 from __future__ import annotations
@@ -66,8 +69,12 @@ class FeatureTrunk(nn.Module):
         """3x3 and stem convolutions, as the paper counts them (projection shortcuts left out)."""
         return 1 + 2 * len(self.stages)
 
+    def feature_map(self, x):
+        """The last residual stage's output, before the pooling: B x C x h x w."""
+        return self.stages(self.stem(x))
+
     def forward(self, x):
-        return torch.flatten(self.pool(self.stages(self.stem(x))), 1)
+        return torch.flatten(self.pool(self.feature_map(x)), 1)
 
 
 def mlp(c_in: int, hidden: Sequence[int], dropout: float = 0.0) -> tuple[nn.Sequential, int]:
@@ -169,3 +176,51 @@ class FillNet(nn.Module):
 
     def forward(self, x):
         return self.out(self.fc(self.trunk(x))).squeeze(-1)
+
+
+def sine_positions(h: int, w: int, d: int) -> torch.Tensor:
+    """DETR's and ACT's 2-D sine embedding of an h x w grid: (h w) x d, half of d for the row, half
+    for the column (fixed, so a trunk of any input size gets one; constants in the exported graph)."""
+    if d % 4:
+        raise ValueError(f"d_model {d}: the 2-D sine embedding needs a multiple of 4")
+    q = d // 4
+    freq = 1.0 / (10000.0 ** (torch.arange(q, dtype=torch.float32) / q))
+    ys = torch.arange(h, dtype=torch.float32)[:, None] * freq  # h x q
+    xs = torch.arange(w, dtype=torch.float32)[:, None] * freq  # w x q
+    row = torch.cat([ys.sin(), ys.cos()], 1)[:, None, :].expand(h, w, 2 * q)
+    col = torch.cat([xs.sin(), xs.cos()], 1)[None, :, :].expand(h, w, 2 * q)
+    return torch.cat([row, col], 2).reshape(h * w, d)
+
+
+class ActNet(nn.Module):
+    """ACT-style (Zhao et al. 2023; LeRobot's ``act`` without its CVAE, which the paper's single
+    demonstrator style does not need): frame -> the tilts of the next ``chunk`` control steps.
+
+    The trunk's last feature map, projected to ``d_model``, with a 2-D sine position embedding, is
+    the encoder's tokens; the decoder's ``chunk`` learned queries attend to them, and a linear layer
+    reads one tilt from each (scaled as BC's, THETA_SCALE). The tokens are the cells of the map, not
+    a pooled vector: attention can look at the target's region of the frame rather than an average."""
+
+    def __init__(self, trunk: FeatureTrunk, chunk: int = 20, d_model: int = 64, heads: int = 4,
+                 encoder_layers: int = 1, decoder_layers: int = 1, feedforward: int = 128, dropout: float = 0.1):
+        super().__init__()
+        if chunk < 1 or d_model % heads:
+            raise ValueError(f"ActNet: chunk {chunk} must be >= 1 and d_model {d_model} a multiple of heads {heads}")
+        self.trunk = trunk
+        self.chunk, self.d_model = int(chunk), int(d_model)
+        self.project = nn.Conv2d(trunk.out_features, d_model, 1)
+        self.encoder = nn.TransformerEncoder(
+            nn.TransformerEncoderLayer(d_model, heads, feedforward, dropout, batch_first=True), encoder_layers,
+            enable_nested_tensor=False)
+        self.queries = nn.Parameter(torch.randn(chunk, d_model) * 0.02)  # ACT's query embedding, one per step
+        self.decoder = nn.TransformerDecoder(
+            nn.TransformerDecoderLayer(d_model, heads, feedforward, dropout, batch_first=True), decoder_layers)
+        self.out = nn.Linear(d_model, 1)
+
+    def forward(self, x):
+        f = self.project(self.trunk.feature_map(x))  # B x d x h x w
+        b, d, h, w = f.shape
+        tokens = f.flatten(2).transpose(1, 2) + sine_positions(h, w, d).to(f.dtype)
+        memory = self.encoder(tokens)
+        steps = self.decoder(self.queries.unsqueeze(0).expand(b, -1, -1), memory)
+        return self.out(steps).squeeze(-1)  # B x chunk

@@ -209,6 +209,61 @@ class BcController:
                         theta_model=theta_model, rules=["BC output not finite: hold"], held=True)
 
 
+class ChunkController(BcController):
+    """The ACT-style baseline's control: each frame gives the tilts of the next ``chunk`` steps.
+    Temporal ensembling (Zhao et al. 2023) sets a step's tilt to the weighted mean of every chunk
+    still predicting it, w_i = exp(-ensemble_m i) with i = 0 the oldest (ACT's m = 0.01 weighs the
+    chunks nearly alike; m < 0 weighs the newer ones more; m = -5 is nearly the newest alone).
+    The robot heads for the ensembled tilt ``lead`` steps ahead at the pace that reaches it then,
+    omega = (tilt(t + lead) - theta) / (lead dt): lead 1 is ACT's step-by-step execution; a longer
+    lead heads for a later tilt, as BC heads for its tilt ``horizon_s`` ahead. Held, as BC is,
+    only to the robot's absolute limits (the demonstrations' omega range, theta in [0, theta_max])."""
+
+    method = "act"
+
+    def __init__(self, limits: SafetyLimits, fps: int = FPS, chunk: int = 1, ensemble_m: float = 0.01,
+                 lead: int = 1):
+        if int(chunk) < 1 or not math.isfinite(float(ensemble_m)) or not 1 <= int(lead) <= int(chunk):
+            raise ValueError(f"ChunkController: chunk {chunk} must be >= 1, ensemble_m {ensemble_m} finite and "
+                             f"lead {lead} within 1..chunk")
+        self.chunk, self.ensemble_m, self.lead = int(chunk), float(ensemble_m), int(lead)
+        super().__init__(limits, fps, horizon_s=0.0)
+
+    def reset(self, theta0: float = 0.0, **_ignored) -> None:
+        """As BC: no goal input, no lambda. The chunks of the task before are dropped."""
+        super().reset(theta0)
+        self.chunks: list[tuple[int, np.ndarray]] = []  # (the step it was made at, its tilts), oldest first
+
+    def ensembled(self, step: int) -> float:
+        """The tilt for ``step`` from every stored chunk that covers it (the newest always does)."""
+        values = [c[step - made - 1] for made, c in self.chunks if 0 <= step - made - 1 < len(c)]
+        w = np.exp(-self.ensemble_m * np.arange(len(values)))
+        return float(np.dot(w, values) / w.sum())
+
+    def decide(self, tilts) -> Decision:
+        self.step_count += 1
+        tilts = np.asarray(tilts, dtype=np.float64).ravel()
+        if tilts.size != self.chunk or not np.isfinite(tilts).all():
+            why = (f"ACT output has {tilts.size} tilts, not the chunk's {self.chunk}" if tilts.size != self.chunk
+                   else "ACT output not finite")
+            return Decision(self.step_count, self.step_count * self.dt, 0.0, self.theta, None, None, float("nan"),
+                            rules=[f"{why}: hold"], held=True)
+        now = self.step_count - 1  # the chunk predicts steps now + 1 .. now + chunk
+        self.chunks = [(m, c) for m, c in self.chunks if now - m < self.chunk] + [(now, tilts)]
+        target = self.ensembled(now + self.lead)
+        rules = [f"theta = the ensemble of the last {len(self.chunks)} ACT chunks"
+                 + (f", {self.lead} steps ahead" if self.lead > 1 else "")]
+        want = clamp(target, 0.0, self.limits.theta_max)
+        omega_model = (want - self.theta) / (self.lead * self.dt)
+        omega = clamp(omega_model, *self.omega_range)
+        if omega != omega_model:
+            rules.append(f"omega clamped to the demonstrations' range [{self.omega_range[0]:.3f}, "
+                         f"{self.omega_range[1]:.3f}]")
+        self.theta = clamp(self.theta + omega * self.dt, 0.0, self.limits.theta_max)
+        return Decision(self.step_count, self.step_count * self.dt, float(omega), float(self.theta), None, None,
+                        float(omega_model), theta_model=float(tilts[0]), rules=rules)
+
+
 def _as_list(p):
     if p is None:
         return None

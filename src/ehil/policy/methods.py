@@ -27,12 +27,13 @@ A robot runs a method with numpy, OpenCV and ONNX Runtime alone: what needs torc
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ehil.policy.constraints import SafetyLimits
-from ehil.policy.controller import BcController, Decision, EhilController, FillPacedController
+from ehil.policy.controller import BcController, ChunkController, Decision, EhilController, FillPacedController
 from ehil.policy.rules import build_rules, rules_config
 from ehil.vocabulary import FPS, PHASE_NAMES, model_path
 
@@ -64,6 +65,7 @@ class Method:
     uses_lambda: bool = False  # whether its control law reads B(.)'s lambda (tuned by stage tune_lambda)
     views: dict = {}  # network -> the named view (a crop of the frame, the manifest's "views") it reads
     controller_class: type | None = None  # the class of its control law (``controller`` builds one)
+    laboratory: bool = False  # its networks are trained by the laboratory's pipeline (research/dvc.yaml) alone
 
     def params(self) -> dict:
         """What sets it apart beyond its name, as MLflow params: a run of it logs these (evaluate_online's
@@ -202,29 +204,54 @@ class Ehil(Method):
         return {"lambda": controller.lam, "s_goal": controller.s_goal, "states_visited": " ".join(map(str, states))}
 
 
-class Bc(Method):
-    """The behaviour-cloning baseline: one network, pixels to the tilt ``horizon_s`` ahead."""
+# BC network -> the stage that trains it: the paper's BC (the product's), and BC trained on the tilt
+# further ahead (the laboratory's, issue 36: laboratory.bc_long_horizon).
+BC_NETWORKS = {"bc": "train_bc", "bc_long_horizon": "train_bc_long_horizon"}
+BC_ALGORITHM = "bc"  # a method config's ``algorithm`` that builds a Bc on another BC network
 
-    name = "bc"
-    networks = ("bc",)
-    training_stages = ("train_bc",)
+
+class Bc(Method):
+    """The behaviour-cloning baseline: one network, pixels to the tilt ``horizon_s`` ahead (its
+    document's), which the robot heads for at the pace that reaches it then. The paper's is ``bc``;
+    a preset (``conf/method/<name>.yaml``, ``algorithm: bc``) names another BC network, e.g. one
+    trained on the tilt further ahead (``bc_long_horizon``)."""
+
     controller_class = BcController
+
+    def __init__(self, name: str = "bc", network: str = "bc"):
+        if network not in BC_NETWORKS:
+            raise ValueError(f"method {name}: network {network!r}, expected one of {sorted(BC_NETWORKS)}")
+        self.name, self.network = str(name), str(network)
+        self.networks = (self.network,)
+        self.training_stages = (BC_NETWORKS[self.network],)
+        self.laboratory = self.network != "bc"
+
+    @classmethod
+    def from_config(cls, cfg) -> "Bc":
+        cfg = dict(cfg)
+        unknown = sorted(set(cfg) - {"name", "algorithm", "network"})
+        if unknown:
+            raise ValueError(f"method {cfg.get('name')}: unknown keys {unknown}")
+        return cls(cfg["name"], cfg.get("network", "bc"))
+
+    def config(self) -> dict:
+        return {"name": self.name, "algorithm": BC_ALGORITHM, "network": self.network}
 
     def export_modules(self, models_dir):
         from ehil.models.heads import Scaled  # torch, as above
 
         (bc_net, bdoc), = self.load_networks(models_dir).values()
         horizon_s = float(bdoc.get("horizon_s", 0.0))
-        exported = [Exported("bc", Scaled(bc_net, float(bdoc["output_scale"])), "image", ("theta",),
+        exported = [Exported(self.network, Scaled(bc_net, float(bdoc["output_scale"])), "image", ("theta",),
                              {"input": "image batch", "output": "theta rad, horizon_s ahead", "horizon_s": horizon_s})]
         return exported, {"n_states": int(bdoc["n_states"])}
 
     def controller(self, limits, manifest, lam=None):
         return self.controller_class(limits, int(manifest.get("fps", FPS)),
-                                     float(manifest["models"]["bc"].get("horizon_s", 0.0)))
+                                     float(manifest["models"][self.network].get("horizon_s", 0.0)))
 
     def infer(self, models, inputs):
-        (theta,) = models["bc"](inputs["frame"])
+        (theta,) = models[self.network](inputs["frame"])
         return {"theta": float(theta[0])}
 
     def decide(self, controller, outputs):
@@ -234,13 +261,13 @@ class Bc(Method):
         from ehil.data.label import add_tilt_ahead  # pandas, as above
 
         # BC's target, the tilt some frames ahead, is looked up on every frame, before subsampling.
-        labels["tilt_target"] = add_tilt_ahead(labels, int(nets["bc"][1].get("horizon_frames", 0))).tilt_ahead
+        labels["tilt_target"] = add_tilt_ahead(labels, int(nets[self.network][1].get("horizon_frames", 0))).tilt_ahead
         return labels
 
     def predict_offline(self, nets, frames, samples):
         from ehil.models.inference import predict  # torch, as above
 
-        bc_net, bdoc = nets["bc"]
+        bc_net, bdoc = nets[self.network]
         return {"tilt_pred": predict(bc_net, frames["frame"], samples) * float(bdoc["output_scale"])}
 
     def table3(self, d, nets):
@@ -249,6 +276,83 @@ class Bc(Method):
 
     def per_scene(self, g, nets):
         return {"bc_mse": ((g.tilt_pred - g.tilt_target) ** 2).mean()}
+
+
+class Act(Method):
+    """The ACT-style baseline (Zhao et al. 2023; LeRobot's ``act``): one network, a frame to the
+    tilts of the next ``chunk`` steps; temporal ensembling in the torch-free controller. The
+    policy a user would pick today instead of the paper's single-frame BC (issue 36). It reads
+    what BC reads (the whole frame, no goal, no robot state: the tilt is in the frame), so the
+    two differ in their networks and in chunking alone."""
+
+    name = "act"
+    networks = ("act",)
+    training_stages = ("train_act",)
+    controller_class = ChunkController
+    laboratory = True  # trained where the comparison runs (stage train_act, the sweep), not by `dvc repro`
+
+    def export_modules(self, models_dir):
+        from ehil.models.heads import Scaled  # torch, as above
+
+        (net, doc), = self.load_networks(models_dir).values()
+        exported = [Exported("act", Scaled(net, float(doc["output_scale"])), "image", ("tilts",),
+                             {"input": "image batch", "output": f"theta rad of the next {int(doc['chunk'])} steps",
+                              "chunk": int(doc["chunk"]), "ensemble_m": float(doc["ensemble_m"]),
+                              "lead": int(doc.get("lead", 1))})]
+        return exported, {"n_states": int(doc["n_states"])}
+
+    def controller(self, limits, manifest, lam=None):
+        doc = manifest["models"]["act"]
+        return self.controller_class(limits, int(manifest.get("fps", FPS)), int(doc["chunk"]), float(doc["ensemble_m"]),
+                                     int(doc.get("lead", 1)))
+
+    def infer(self, models, inputs):
+        (tilts,) = models["act"](inputs["frame"])
+        return {"tilts": tilts[0]}
+
+    def decide(self, controller, outputs):
+        return controller.decide(outputs["tilts"])
+
+    def prepare_labels(self, labels, nets, dataset_dir=None):
+        from ehil.data.label import add_tilt_chunk  # pandas, as above
+
+        return add_tilt_chunk(labels, int(nets["act"][1]["chunk"]))
+
+    def predict_offline(self, nets, frames, samples):
+        from ehil.models.inference import predict  # torch, as above
+
+        net, doc = nets["act"]
+        tilts = predict(net, frames["frame"], samples) * float(doc["output_scale"])
+        return {f"act_pred_{j}": tilts[:, j - 1] for j in range(1, int(doc["chunk"]) + 1)}
+
+    def _errors(self, d, nets):
+        from ehil.data.label import chunk_columns  # pandas, as above
+
+        truth = chunk_columns(int(nets["act"][1]["chunk"]))
+        pred = [c.replace("tilt_ahead_", "act_pred_") for c in truth]
+        return d[pred].to_numpy() - d[truth].to_numpy(), d[truth[0]]
+
+    def table3(self, d, nets):
+        err, first = self._errors(d, nets)
+        return {"act_mse": float((err ** 2).mean()), "act_next_mse": float((err[:, 0] ** 2).mean()),
+                "theta_variance": float(first.var(ddof=0))}
+
+    def per_scene(self, g, nets):
+        err, _ = self._errors(g, nets)
+        return {"act_mse": float((err ** 2).mean())}
+
+    def manifest_problems(self, manifest):
+        doc = manifest.get("models", {}).get("act", {})
+        problems = []
+        if not isinstance(doc.get("chunk"), int) or doc["chunk"] < 1:
+            problems.append(f"models.act.chunk: {doc.get('chunk')!r} is not a positive integer")
+        m = doc.get("ensemble_m")
+        if not isinstance(m, (int, float)) or not math.isfinite(m):
+            problems.append(f"models.act.ensemble_m: {m!r} is not a finite number")
+        lead = doc.get("lead", 1)
+        if not isinstance(lead, int) or not 1 <= lead <= (doc.get("chunk") if isinstance(doc.get("chunk"), int) else 1):
+            problems.append(f"models.act.lead: {lead!r} is not a step of the chunk (1..chunk)")
+        return problems
 
 
 def load_view_network(models_dir, folder: str, stage: str):
@@ -483,6 +587,7 @@ def register(method: Method) -> Method:
 register(Ehil())
 register(Bc())
 register(EhilTargetView())
+register(Act())
 
 
 
@@ -511,6 +616,8 @@ def method_from_config(cfg) -> Method:
     cfg = dict(cfg)
     if cfg.get("algorithm") == ALGORITHM:
         return FillPacedEhil.from_config(cfg)
+    if cfg.get("algorithm") == BC_ALGORITHM:
+        return Bc.from_config(cfg)
     if cfg.get("name") not in METHODS:
         raise ValueError(f"method {cfg.get('name')!r}: not a registered method and no algorithm {ALGORITHM!r} "
                          f"(expected one of {sorted(METHODS)} or a preset)")
@@ -577,16 +684,21 @@ def get_method(name) -> Method:
     path = preset_path(name)
     if path.is_file():
         return _load_preset(path)
-    raise ValueError(f"method {name!r}: expected one of {known_methods()}")
+    raise ValueError(f"method {name!r}: expected one of {known_methods(laboratory=True)}")
 
 
-def known_methods(conf_dir=None) -> list[str]:
+def known_methods(conf_dir=None, laboratory: bool = False) -> list[str]:
     """The methods' names: the paper's (in their order) and every preset in ``conf/method``, by fill
-    network (train_fill's first, then the rounds') and then by name."""
+    network (train_fill's first, then the rounds') and then by name; with ``laboratory`` also the
+    methods whose networks only the laboratory trains (the ACT-style baseline)."""
     folder = preset_path("x", conf_dir).parent
     names = {p.stem for p in folder.glob("*.yaml")} if folder.is_dir() else set()
     configs = {}
     for name in sorted((names | set(_CONFIGURED)) - set(METHODS)):
         m = _CONFIGURED.get(name) or _load_preset(folder / f"{name}.yaml")
-        configs[name] = list(FILL_NETWORKS).index(m.fill_network)
-    return [*METHODS, *sorted(configs, key=lambda n: (configs[n], n))]
+        if m.laboratory and not laboratory:
+            continue
+        paced = isinstance(m, FillPacedEhil)  # the fill-paced presets by fill network, then the others
+        configs[name] = list(FILL_NETWORKS).index(m.fill_network) if paced else len(FILL_NETWORKS)
+    paper = [n for n, m in METHODS.items() if laboratory or not m.laboratory]
+    return [*paper, *sorted(configs, key=lambda n: (configs[n], n))]

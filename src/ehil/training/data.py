@@ -21,11 +21,11 @@ import torch.nn.functional as F
 from torch.utils.data import ConcatDataset, DataLoader, Dataset
 
 from ehil.data.ingest import load_frames
-from ehil.data.label import add_tilt_ahead, fill_fractions
+from ehil.data.label import add_tilt_ahead, add_tilt_chunk, chunk_columns, fill_fractions
 from ehil.models.inference import normalise
 from ehil.vocabulary import PIXEL_MAX, on_stride, video
 
-TARGETS = ("phase", "state", "omega", "tilt", "tilt_ahead", "fill")
+TARGETS = ("phase", "state", "omega", "tilt", "tilt_ahead", "fill", "tilt_chunk")
 
 
 class FrameDataset(Dataset):
@@ -137,11 +137,13 @@ def camera_pose(x: torch.Tensor, c: dict) -> torch.Tensor:
 class PouringDataModule(L.LightningDataModule):
     def __init__(self, dataset_dir, labels_dir, target: str, batch_size: int = 64, num_workers: int = 0,
                  frame_stride: int = 1, augment: dict | None = None, phases=None, seed: int = 0,
-                 val_split: str = "test", horizon_frames: int = 0, aggregated_dirs=(), pin_memory: bool = False):
+                 val_split: str = "test", horizon_frames: int = 0, aggregated_dirs=(), pin_memory: bool = False,
+                 chunk: int = 0):
         """``aggregated_dirs``: folders of frames a controller visited in the world, one per round of
         aggregation (``ehil.evaluation.aggregate``: frames.npy and index.parquet with a ``target``
         column), each added to the training split whole, in order. ``pin_memory``: batches in
-        page-locked memory, which a CUDA GPU copies from faster (``ehil.training.stages.on_cuda``)."""
+        page-locked memory, which a CUDA GPU copies from faster (``ehil.training.stages.on_cuda``).
+        ``chunk``: for target tilt_chunk, how many tilts ahead (the ACT-style baseline's chunk)."""
         super().__init__()
         if target not in TARGETS:
             raise ValueError(f"target {target!r} is not one of {TARGETS}")
@@ -156,6 +158,9 @@ class PouringDataModule(L.LightningDataModule):
         self.horizon_frames = int(horizon_frames)
         self.aggregated_dirs = [Path(d) for d in aggregated_dirs]
         self.pin_memory = bool(pin_memory)
+        self.chunk = int(chunk)
+        if target == "tilt_chunk" and self.chunk < 1:
+            raise ValueError(f"target tilt_chunk: chunk {chunk} must be at least 1 (model.act.chunk)")
         # The shuffling order: one generator for the whole training, so a resumed run can restore it.
         self.generator = torch.Generator().manual_seed(self.seed)
 
@@ -163,6 +168,8 @@ class PouringDataModule(L.LightningDataModule):
         labels = pd.read_parquet(self.labels_dir / "labels.parquet")
         if self.target == "tilt_ahead":
             labels = add_tilt_ahead(labels, self.horizon_frames)
+        if self.target == "tilt_chunk":
+            labels = add_tilt_chunk(labels, self.chunk)
         if self.target == "fill":  # the target's fill V / V_all, from the index of the dataset read
             labels["fill"] = fill_fractions(self.dataset_dir).reindex(labels["sample"]).to_numpy()
         rows = labels[labels.split == split]
@@ -179,7 +186,8 @@ class PouringDataModule(L.LightningDataModule):
         frames = load_frames(self.dataset_dir)[np.sort(rows["sample"].to_numpy())]
         rows = rows.sort_values("sample")
         dtype = np.int64 if self.target in ("phase", "state") else np.float32
-        return FrameDataset(frames, rows[self.target].to_numpy(dtype=dtype), augment)
+        columns = chunk_columns(self.chunk) if self.target == "tilt_chunk" else self.target
+        return FrameDataset(frames, rows[columns].to_numpy(dtype=dtype), augment)
 
     def aggregated(self, folder: Path) -> FrameDataset:
         """One folder's aggregated frames with their ``target`` labels; a folder without them fails by name."""

@@ -64,12 +64,18 @@ class ClassifierModule(_SupervisedModule):
 
 
 class RegressionModule(_SupervisedModule):
-    """F3 (omega from f(.) features) or BC (angle from pixels): MSE. ``scale`` makes the target O(1)."""
+    """F3 (omega from f(.) features), BC (angle from pixels) or the ACT-style baseline (a chunk of
+    angles): MSE, or L1 (``loss``). ``scale`` makes the target O(1); ``*_mse`` is logged in SI units."""
+
+    LOSSES = {"mse": F.mse_loss, "l1": F.l1_loss}  # l1: ACT's (Zhao et al. 2023: sharper chunks than the L2)
 
     def __init__(self, net: nn.Module, lr: float = 1e-4, scale: float = 1.0, weight_decay: float = 0.0,
-                 schedule: str = "constant"):
+                 schedule: str = "constant", loss: str = "mse"):
         super().__init__(net, lr, weight_decay, schedule)
+        if loss not in self.LOSSES:
+            raise ValueError(f"loss {loss!r}: expected one of {sorted(self.LOSSES)}")
         self.scale = scale
+        self.loss = self.LOSSES[loss]
 
     def forward(self, x):
         return self.net(x) * self.scale
@@ -77,7 +83,7 @@ class RegressionModule(_SupervisedModule):
     def _step(self, batch, split: str):
         x, y = batch
         pred = self.net(x)
-        loss = F.mse_loss(pred, y / self.scale)
+        loss = self.loss(pred, y / self.scale)
         self._log(f"{split}_loss", loss, len(y))
         self._log(f"{split}_mse", F.mse_loss(pred * self.scale, y), len(y), prog_bar=False)
         return loss

@@ -26,6 +26,7 @@ import pandas as pd
 import torch
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import ModelCheckpoint
+from omegaconf import OmegaConf
 from torch.utils.data import DataLoader, TensorDataset
 
 from ehil import vocabulary
@@ -72,6 +73,8 @@ def run_key(cfg, stage: str, data_hash: str) -> str:
     epochs = relevant["train"].pop("epochs", {}) or {}
     relevant["train"]["epochs"] = epochs.get(stage.removeprefix("train_"))  # not the other hierarchies'
     relevant["seed"] = cfg.seed
+    if stage in LABORATORY_SETTINGS:  # its own settings are the laboratory's (no product training reads them)
+        relevant[LABORATORY_SETTINGS[stage]] = to_dict(cfg.laboratory[LABORATORY_SETTINGS[stage]])
     blob = json.dumps({"stage": stage, "cfg": relevant, "data": data_hash}, sort_keys=True, default=str)
     return hashlib.md5(blob.encode()).hexdigest()[:12]
 
@@ -82,6 +85,10 @@ VIEW_STAGES = ("train_state_target", "train_fill", "train_fill_dagger", "train_f
 OWN_SETTINGS = {"fill": ("train_fill", "train_fill_dagger", "train_fill_dagger2", "train_fill_dagger3"),
                 "fill_dagger": ("train_fill_dagger",), "fill_dagger2": ("train_fill_dagger2",),
                 "fill_dagger3": ("train_fill_dagger3",)}
+
+
+# The laboratory's trainings -> their settings' block under ``laboratory`` (in their checkpoints' keys)
+LABORATORY_SETTINGS = {"train_act": "act", "train_bc_long_horizon": "bc_long_horizon"}
 
 
 # train.<key>: the value that trains as the code did before the key existed (run_key leaves it out there)
@@ -118,7 +125,8 @@ def datamodule(cfg, target: str, phases=None, augment: bool = True, dataset=None
     return PouringDataModule(p["dataset"] if dataset is None else dataset, p["labels"], target, t.batch_size,
                              t.num_workers, t.frame_stride,
                              to_dict(t.augment) if augment else None, phases, int(cfg.seed),
-                             horizon_frames=bc_horizon_frames(cfg), pin_memory=on_cuda(cfg))
+                             horizon_frames=bc_horizon_frames(cfg), pin_memory=on_cuda(cfg),
+                             chunk=int(cfg.laboratory.act.network.chunk) if target == "tilt_chunk" else 0)
 
 
 class ResumeExactly(L.Callback):
@@ -427,17 +435,54 @@ def train_action(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_r
     return net, trainer, path
 
 
-@seeded
-def train_bc(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+def _train_bc(cfg, stage: str, folder: str, data_hash: str, run_id: str | None, fast_dev_run: bool):
     n = int(cfg.data.label.n_states)
     net = io.build("bc", to_dict(cfg.model), n)
     module = RegressionModule(net, float(cfg.train.lr), THETA_SCALE, float(cfg.train.weight_decay), str(cfg.train.lr_schedule))
-    trainer = fit(cfg, "train_bc", module, datamodule(cfg, "tilt_ahead"), cfg.train.epochs.bc, data_hash, run_id, fast_dev_run)
-    path = save_model(model_path(cfg, "bc"), net, "bc", cfg, output_scale=THETA_SCALE,
+    trainer = fit(cfg, stage, module, datamodule(cfg, "tilt_ahead"), cfg.train.epochs.bc, data_hash, run_id, fast_dev_run)
+    path = save_model(model_path(cfg, folder), net, "bc", cfg, output_scale=THETA_SCALE,
                       horizon_frames=bc_horizon_frames(cfg), horizon_s=float(cfg.train.bc_horizon_s))
+    return net, trainer, path
+
+
+@seeded
+def train_bc(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    return _train_bc(cfg, "train_bc", "bc", data_hash, run_id, fast_dev_run)
+
+
+@seeded
+def train_bc_long_horizon(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    """BC trained on the tilt ``laboratory.bc_long_horizon.horizon_s`` ahead (issue 36), everything
+    else the paper's BC's: the same network, frames, augmentation and optimiser."""
+    cfg = OmegaConf.merge(cfg, {"train": {"bc_horizon_s": float(cfg.laboratory.bc_long_horizon.horizon_s)}})
+    return _train_bc(cfg, "train_bc_long_horizon", "bc_long_horizon", data_hash, run_id, fast_dev_run)
+
+
+def act_model_cfg(cfg) -> dict:
+    """The ACT-style baseline's model config: the trunk of ``model``, its transformer and chunk from
+    ``laboratory.act.network`` (``model.act`` in the saved document, which rebuilds it)."""
+    return {**to_dict(cfg.model), "act": to_dict(cfg.laboratory.act.network)}
+
+
+@seeded
+def train_act(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    """The ACT-style baseline (method act): frames to the next ``laboratory.act.network.chunk``
+    tilts, trained as BC is (its frames, augmentation, optimiser), with ``laboratory.act.loss``."""
+    n = int(cfg.data.label.n_states)
+    a = cfg.laboratory.act
+    model_cfg = act_model_cfg(cfg)
+    net = io.build("act", model_cfg, n)
+    module = RegressionModule(net, float(cfg.train.lr), THETA_SCALE, float(cfg.train.weight_decay),
+                              str(cfg.train.lr_schedule), loss=str(a.loss))
+    trainer = fit(cfg, "train_act", module, datamodule(cfg, "tilt_chunk"), a.epochs, data_hash, run_id, fast_dev_run)
+    path = model_path(cfg, "act")
+    if is_rank_zero():
+        io.save(path, net, "act", model_cfg, n, output_scale=THETA_SCALE, chunk=int(a.network.chunk),
+                ensemble_m=float(a.ensemble_m), lead=int(a.lead))
     return net, trainer, path
 
 
 STAGES = {"train_phase": train_phase, "train_state": train_state, "train_action": train_action, "train_bc": train_bc,
           "train_state_target": train_state_target, "train_fill": train_fill, "train_fill_dagger": train_fill_dagger,
-          "train_fill_dagger2": train_fill_dagger2, "train_fill_dagger3": train_fill_dagger3}
+          "train_fill_dagger2": train_fill_dagger2, "train_fill_dagger3": train_fill_dagger3, "train_act": train_act,
+          "train_bc_long_horizon": train_bc_long_horizon}
