@@ -7,14 +7,12 @@ evaluate_online's (a trial's world seed is set by its scene and number, not by i
 import sys
 from pathlib import Path
 
-import mlflow
-
 from ehil.config import load_params, paths, to_dict
 from ehil.evaluation.baselines import anatomy, table
-from ehil.evaluation.online import evaluate_models, method_figures, plan_trials, plot_success, summarise, summary_table
-from ehil.policy.methods import get_method, networks_of
+from ehil.evaluation.online import evaluate_models, per_method_runs, plan_trials, plot_success, summarise, summary_table
+from ehil.policy.methods import networks_of
 from ehil.sim.world import PhysicsConfig
-from ehil.tracking import child_run, digest_files, numbers, publish
+from ehil.tracking import digest_files, publish
 from ehil.vocabulary import model_path
 
 HEADLINE = ("trials", "success.*.overall.rate")
@@ -39,14 +37,8 @@ def main(argv=None) -> None:
     summary_table(records).to_csv(plots / "baselines_success.csv", index=False)
     plot_success(records, plots / "baselines_success.png")
 
-    def inside(run):
-        for method in methods:
-            with child_run(method, tags={"method": method, "ehil.kind": "method"}):
-                mlflow.log_params(get_method(method).params())
-                mlflow.log_metrics(numbers(method_figures(summary, method), "baselines"))
-
     publish("baselines", cfg, summary, metrics_name="baselines", metrics_artifact="baselines_metrics.json",
-            headline=HEADLINE, inside=inside,
+            headline=HEADLINE, inside=per_method_runs(summary, methods, "baselines"),
             data_hash=digest_files([model_path(p["models"], k) for k in networks_of(methods)]),
             artifacts=[out / "trials.csv", plots / "baselines_success.png", plots / "baselines_success.csv"])
     for row in summary["against_ehil"] or table(success).to_dict(orient="records"):

@@ -11,13 +11,11 @@ code as the `export` stage, with the lambda tune_lambda chose, so what is evalua
 import sys
 from pathlib import Path
 
-import mlflow
-
 from ehil.config import load_params, paths
 from ehil.evaluation.lambda_tuning import read_tuned_lambda
-from ehil.evaluation.online import evaluate_models, method_figures, plan_trials, plot_success, summarise, summary_table
-from ehil.policy.methods import configure, get_method, known_methods, networks_of
-from ehil.tracking import child_run, digest_files, numbers, publish
+from ehil.evaluation.online import evaluate_models, per_method_runs, plan_trials, plot_success, summarise, summary_table
+from ehil.policy.methods import configure, known_methods, networks_of
+from ehil.tracking import digest_files, publish
 from ehil.vocabulary import model_path
 
 # The pipeline's one DVC metrics file (what `dvc metrics show` and `dvc exp show` list, and the `dvc repro`
@@ -28,19 +26,6 @@ HEADLINE = ("success.*.overall.rate",)
 # The laboratory's ablation runs every method: its headline is each one's overall success and EHIL against lambda,
 # named ablation.success.<method>.overall.rate (`dvc metrics show metrics/ablation.json`).
 ABLATION_HEADLINE = ("trials", "success.*.overall.rate", "lambda_ablation.*.rate")
-
-
-def per_method_runs(summary: dict, methods, document: str):
-    """One child run per method under the stage's run, with the method's figures by the names DVC
-    and the stage's run give them (online.success.ehil.seen.rate), as a sweep job of the method
-    has them, and its params as a sweep job's (``Method.params``): the MLflow UI lists how the
-    variants differ."""
-    def inside(run):
-        for method in methods:
-            with child_run(method, tags={"method": method, "ehil.kind": "method"}):
-                mlflow.log_params(get_method(method).params())
-                mlflow.log_metrics(numbers(method_figures(summary, method), document))
-    return inside
 
 
 def main(argv=None) -> None:

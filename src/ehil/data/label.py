@@ -321,9 +321,14 @@ def add_tilt_ahead(labels: pd.DataFrame, horizon_frames: int) -> pd.DataFrame:
     """BC's target: the tilt ``horizon_frames`` later in the same episode (the last tilt at the end).
     The tilt now is plain to see in the frame; where the operator takes the cup next is the action."""
     labels = labels.copy()
-    labels["tilt_ahead"] = (labels.sort_values("frame").groupby("episode_id").tilt
-                            .transform(lambda s: s.shift(-int(horizon_frames)).fillna(s.iloc[-1])))
+    labels["tilt_ahead"] = tilt_later(labels, int(horizon_frames))
     return labels
+
+
+def tilt_later(labels: pd.DataFrame, frames: int) -> pd.Series:
+    """Each frame's tilt ``frames`` later in the same episode (past the episode's end, its last tilt)."""
+    return (labels.sort_values("frame").groupby("episode_id").tilt
+            .transform(lambda s: s.shift(-int(frames)).fillna(s.iloc[-1])))
 
 
 def chunk_columns(chunk: int) -> list[str]:
@@ -337,7 +342,6 @@ def add_tilt_chunk(labels: pd.DataFrame, chunk: int) -> pd.DataFrame:
     if int(chunk) < 1:
         raise ValueError(f"chunk {chunk}: at least one step ahead")
     labels = labels.copy()
-    tilt = labels.sort_values("frame").groupby("episode_id").tilt
     for j, col in enumerate(chunk_columns(chunk), start=1):
-        labels[col] = tilt.transform(lambda s, j=j: s.shift(-j).fillna(s.iloc[-1]))
+        labels[col] = tilt_later(labels, j)
     return labels

@@ -36,6 +36,7 @@ from ehil.policy.methods import get_method, read_demonstrators
 from ehil.rollout.trial import Trial, mid_state_ml, run_trial, topped_up, write_trial_video
 from ehil.sim.scenes import get_scene
 from ehil.sim.world import SPILL_CAUSES, UNDISTURBED, Perturbations, PhysicsConfig
+from ehil.tracking import child_run, numbers
 from ehil.vocabulary import CAMERA_RESOLUTION
 from ehil.vocabulary.scenes import draws
 
@@ -244,6 +245,21 @@ def method_figures(summary: dict, method: str) -> dict:
     run carries, evaluate_online's child runs and a sweep's jobs alike."""
     return {k: {method: summary[k][method]} for k in ("success", "adaptability", "manipulability", "robustness", "drawn")
             if method in summary.get(k, {})}
+
+
+def per_method_runs(summary: dict, methods, document: str):
+    """One child run per method under the stage's run, with the method's figures by the names DVC
+    and the stage's run give them (online.success.ehil.seen.rate), as a sweep job of the method
+    has them, and its params as a sweep job's (``Method.params``): the MLflow UI lists how the
+    variants differ."""
+    import mlflow  # imported where used, as ehil.tracking does
+
+    def inside(run):
+        for method in methods:
+            with child_run(method, tags={"method": method, "ehil.kind": "method"}):
+                mlflow.log_params(get_method(method).params())
+                mlflow.log_metrics(numbers(method_figures(summary, method), document))
+    return inside
 
 
 def summarise(records: pd.DataFrame) -> dict:

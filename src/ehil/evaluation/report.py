@@ -11,6 +11,7 @@ import json
 import sys
 from pathlib import Path
 
+from ehil.policy.methods import get_method
 from ehil.sim.world import CAMERA_PIPELINE, UNDISTURBED
 from ehil.tracking import read_metrics
 
@@ -22,12 +23,6 @@ PAPER = {"ehil": {"seen": (48, 50), "unseen": (44, 50), "overall": (92, 100)},
 NAMES = {"ehil": "the paper's EHIL", "bc": "the paper's BC (ResNet)", "ehil_fill_ends_pour": "shipped: fill-paced EHIL",
          "bc_long_horizon": "BC at its best: 1 s horizon (laboratory)", "act": "ACT-style policy (laboratory)"}
 
-
-def takes_goal(method: str) -> bool:
-    """Whether a method can take a goal volume (EHIL's s_goal); BC and the ACT-style policy fill up."""
-    from ehil.policy.methods import Act, Bc, get_method
-
-    return not isinstance(get_method(method), (Bc, Act))
 
 
 def _cell(d: dict | None) -> str:
@@ -70,7 +65,7 @@ def headline_table(root: Path) -> str:
         adapt = _cases(online.get("adaptability", {}).get(m, {}))
         manip = online.get("manipulability", {}).get(m)
         goal = _cases(manip) if manip else "-"
-        if not takes_goal(m):  # no goal input: it fills up whatever the goal
+        if not get_method(m).takes_goal:  # no goal input: it fills up whatever the goal
             goal = f"takes none ({goal} by chance)" if manip else "takes none"
         rob = online.get("robustness", {}).get(m, {})
         robust = ", ".join(_cases({k: rob[k]}) for k in ("camera_shift", "lighting") if k in rob) or "-"

@@ -66,6 +66,7 @@ class Method:
     views: dict = {}  # network -> the named view (a crop of the frame, the manifest's "views") it reads
     controller_class: type | None = None  # the class of its control law (``controller`` builds one)
     laboratory: bool = False  # its networks are trained by the laboratory's pipeline (research/dvc.yaml) alone
+    takes_goal: bool = False  # whether it can pour a goal volume (Table V: EHIL's s_goal); BC and ACT fill up
 
     def params(self) -> dict:
         """What sets it apart beyond its name, as MLflow params: a run of it logs these (evaluate_online's
@@ -136,6 +137,7 @@ class Ehil(Method):
     classifiers = {"phase": "F1 phases", "state": "F2 states"}
     ordinal = ("state",)
     uses_lambda = True
+    takes_goal = True
     controller_class = EhilController
 
     def export_modules(self, models_dir):
@@ -343,14 +345,14 @@ class Act(Method):
 
     def manifest_problems(self, manifest):
         doc = manifest.get("models", {}).get("act", {})
+        chunk, m, lead = doc.get("chunk"), doc.get("ensemble_m"), doc.get("lead", 1)
         problems = []
-        if not isinstance(doc.get("chunk"), int) or doc["chunk"] < 1:
-            problems.append(f"models.act.chunk: {doc.get('chunk')!r} is not a positive integer")
-        m = doc.get("ensemble_m")
+        if not isinstance(chunk, int) or chunk < 1:
+            problems.append(f"models.act.chunk: {chunk!r} is not a positive integer")
+            chunk = 1
         if not isinstance(m, (int, float)) or not math.isfinite(m):
             problems.append(f"models.act.ensemble_m: {m!r} is not a finite number")
-        lead = doc.get("lead", 1)
-        if not isinstance(lead, int) or not 1 <= lead <= (doc.get("chunk") if isinstance(doc.get("chunk"), int) else 1):
+        if not isinstance(lead, int) or not 1 <= lead <= chunk:
             problems.append(f"models.act.lead: {lead!r} is not a step of the chunk (1..chunk)")
         return problems
 

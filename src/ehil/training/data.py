@@ -160,7 +160,7 @@ class PouringDataModule(L.LightningDataModule):
         self.pin_memory = bool(pin_memory)
         self.chunk = int(chunk)
         if target == "tilt_chunk" and self.chunk < 1:
-            raise ValueError(f"target tilt_chunk: chunk {chunk} must be at least 1 (model.act.chunk)")
+            raise ValueError(f"target tilt_chunk: chunk {chunk} must be at least 1 (laboratory.act.network.chunk)")
         # The shuffling order: one generator for the whole training, so a resumed run can restore it.
         self.generator = torch.Generator().manual_seed(self.seed)
 

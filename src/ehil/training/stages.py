@@ -46,10 +46,12 @@ def is_rank_zero() -> bool:
     return all(int(os.environ.get(v, "0")) == 0 for v in ("RANK", "LOCAL_RANK", "NODE_RANK"))
 
 
-def save_model(path, net, kind, cfg, **extra):
-    """Write the trained network (rank zero only: DDP's other processes hold the same weights)."""
+def save_model(path, net, kind, cfg, model_cfg: dict | None = None, **extra):
+    """Write the trained network (rank zero only: DDP's other processes hold the same weights) with
+    the model config that rebuilds it (default: ``cfg.model``)."""
     if is_rank_zero():
-        io.save(path, net, kind, to_dict(cfg.model), int(cfg.data.label.n_states), **extra)
+        io.save(path, net, kind, to_dict(cfg.model) if model_cfg is None else model_cfg, int(cfg.data.label.n_states),
+                **extra)
     return Path(path)
 
 
@@ -475,10 +477,8 @@ def train_act(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run:
     module = RegressionModule(net, float(cfg.train.lr), THETA_SCALE, float(cfg.train.weight_decay),
                               str(cfg.train.lr_schedule), loss=str(a.loss))
     trainer = fit(cfg, "train_act", module, datamodule(cfg, "tilt_chunk"), a.epochs, data_hash, run_id, fast_dev_run)
-    path = model_path(cfg, "act")
-    if is_rank_zero():
-        io.save(path, net, "act", model_cfg, n, output_scale=THETA_SCALE, chunk=int(a.network.chunk),
-                ensemble_m=float(a.ensemble_m), lead=int(a.lead))
+    path = save_model(model_path(cfg, "act"), net, "act", cfg, model_cfg, output_scale=THETA_SCALE,
+                      chunk=int(a.network.chunk), ensemble_m=float(a.ensemble_m), lead=int(a.lead))
     return net, trainer, path
 
 
