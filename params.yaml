@@ -589,13 +589,32 @@ laboratory:
     lead: 20
   baselines:
     out_dir: data/baselines
-    methods:
-    - ehil
-    - bc
-    - bc_long_horizon
-    - act
-    suites:
-    - success
+    runs:
+      success:
+      - ehil
+      - bc
+      - bc_long_horizon
+      - act
+      adaptability:
+      - bc
+      - bc_long_horizon
+      - act
+      manipulability:
+      - bc_long_horizon
+      - act
+      robustness:
+      - bc_long_horizon
+      - act
+      drawn:
+      - bc_long_horizon
+      - act
   bc_long_horizon:
     horizon_s: 1.0
+  bc_oracle_fill:
+    out_dir: data/bc_oracle_fill
+    horizon_s: 0.4
+    beside:
+    - bc
+    - bc_long_horizon
+    beside_dir: data/baselines
 profile: default

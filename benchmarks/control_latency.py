@@ -1,11 +1,8 @@
 """Benchmark (not a test): latency of one control step (camera frame in, omega/theta out:
-preprocessing, the bundle's ONNX networks in ONNX Runtime on one thread, B(.) and M(.)) for
-EHIL, BC, EHIL with F2 on the target's view (ehil_target_view) and EHIL with the fill stop
-(ehil_fill_stop; ehil_fill_dagger, ehil_fill_paced, ehil_fill_stall, ehil_fill_reckon,
-ehil_fill_reckon_dagger2, ehil_fill_lead, ehil_fill_lead_dagger3, ehil_fill_tilt_back,
-ehil_fill_stream_tilt and ehil_fill_ends_pour run the same networks' shapes; the last is not
-timed), and the laboratory's baselines (bc_long_horizon, BC's network; act, the ACT-style policy
-with its temporal ensembling), per profile, on one CPU core. Networks are untrained (random weights): the cost does not
+preprocessing, the bundle's ONNX networks in ONNX Runtime on one thread, and the method's control
+code) for every method the registry knows, the laboratory's baselines included
+(``known_methods(laboratory=True)``: bc_long_horizon, BC's network; act, the ACT-style policy with
+its temporal ensembling), per profile, on one CPU core. Networks are untrained (random weights): the cost does not
 depend on the weights. The last line is the figures as JSON.
 
     python benchmarks/control_latency.py [--steps 300] [--profiles default,paper]

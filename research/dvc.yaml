@@ -418,6 +418,65 @@ stages:
           x: rate
           y: case
 
+  bc_oracle_fill:  # BC's oracle rung (issue 36): the paper's BC fed the target's true fill in a gauge; a diagnosis
+    wdir: ..
+    cmd: python pipelines/bc_oracle_fill.py
+    deps:
+      - pipelines/bc_oracle_fill.py
+      - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/training
+      - src/ehil/policy
+      - src/ehil/deploy/__init__.py
+      - src/ehil/deploy/bundle.py
+      - src/ehil/deploy/export.py
+      - src/ehil/deploy/runtime.py
+      - src/ehil/rollout
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/online.py
+      - src/ehil/evaluation/lambda_tuning.py
+      - src/ehil/evaluation/rule_ablation.py
+      - src/ehil/evaluation/baselines.py
+      - src/ehil/evaluation/bc_oracle.py
+      - ${data.ingest.out_dir}
+      - ${data.label.out_dir}
+      - ${laboratory.baselines.out_dir}  # the paper's BC and BC at its best on the same trials
+    params:
+      - seed
+      - model
+      - train  # the paper's BC's frames, augmentation, optimiser and epochs
+      - trainer
+      - world
+      - deploy.alpha_quantile
+      - evaluate  # the success suite's trials and seeds
+      - laboratory.bc_oracle_fill
+      - data.ingest.resolution
+      - data.ingest.fps
+      - data.label.n_states
+    outs:
+      - breakdowns/bc_oracle_fill.json:  # the whole document; metrics/bc_oracle_fill.json holds its headline
+          cache: false
+      - ${laboratory.bc_oracle_fill.out_dir}
+      - metrics/bc_oracle_fill.json:
+          cache: false
+
 plots:
   - ../plots/world_failure_modes.png
   - ../plots/diagnose_ladder.png

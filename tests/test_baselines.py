@@ -226,3 +226,122 @@ def test_bc_at_its_best_is_a_preset_of_bc_on_its_own_network_and_only_the_labora
     assert rt.controller.horizon_s == 1.0 and Runtime.load(tmp_path / "bundle", "bc").controller.horizon_s == 0.4
     d = rt.step(PouringWorld(resolution=(160, 120)).reset(18, 0).frame)
     assert d.rules[0] == "theta = BC(o_t)"
+
+
+def test_the_baselines_run_table_ivs_cases_for_policies_without_a_graph_on_the_same_pours(smoke_cfg):
+    from ehil.evaluation.online import plan_trials
+
+    ev = smoke_cfg.evaluate
+    product = plan_trials(ev, 8, suites=("adaptability",), methods=("ehil", "bc", "act"))
+    assert {t.method for t in product} == {"ehil"}  # evaluate_online: the methods with a logical graph
+    lab = plan_trials(ev, 8, suites=("adaptability",), methods=("ehil", "bc", "act"), adaptability_needs_graph=False)
+    pours = lambda m: [(t.case, t.scene, t.seed, t.initial_fill_ml, t.additions) for t in lab if t.method == m]  # noqa: E731
+    assert pours("bc") == pours("act") == pours("ehil") == [(t.case, t.scene, t.seed, t.initial_fill_ml, t.additions)
+                                                             for t in product]
+    assert len(pours("bc")) == len(ev.adaptability.cases) * int(ev.adaptability.trials_per_case)
+
+
+def test_a_suite_the_baselines_do_not_know_is_refused_naming_the_setting(monkeypatch):
+    import runpy
+
+    monkeypatch.chdir(ROOT)  # the stage reads params.yaml
+    main = runpy.run_path(str(ROOT / "pipelines" / "baselines.py"))["main"]
+    with pytest.raises(ValueError, match=r"laboratory.baselines.runs.sucess: no such suite; one of success, "):
+        main(["laboratory.baselines.runs.sucess=[bc]"])
+
+
+def test_the_headline_table_reads_a_suite_evaluate_online_did_not_run_from_the_laboratorys_baselines(tmp_path):
+    import json
+    import shutil
+
+    from ehil.evaluation.report import headline_table
+
+    for d in ("metrics", "breakdowns"):
+        (tmp_path / d).mkdir()
+    shutil.copy(ROOT / "metrics" / "offline.json", tmp_path / "metrics")
+    cell = lambda k, n: {"successes": k, "trials": n, "rate": k / n, "ci95": [0.0, 1.0]}  # noqa: E731
+    online = {"success": {m: {"seen": cell(1, 2), "unseen": cell(1, 2), "overall": cell(2, 4)} for m in ("ehil", "bc")},
+              "adaptability": {"ehil": {"C1": cell(3, 5)}}}
+    lab = {"success": {m: {"seen": cell(1, 2), "unseen": cell(0, 2), "overall": cell(1, 4)} for m in ("ehil", "act")},
+           "adaptability": {"bc": {"C1": cell(1, 5)}, "act": {"C1": cell(2, 5)}},
+           "against_ehil": [{"method": "ehil"}, {"method": "act"}]}
+    (tmp_path / "breakdowns" / "online.json").write_text(json.dumps(online))
+    (tmp_path / "breakdowns" / "baselines.json").write_text(json.dumps(lab))
+    rows = {r.split(" | ")[0].lstrip("| "): r for r in headline_table(tmp_path).splitlines() if r.startswith("| ")}
+    assert "| 3/5 |" in rows["the paper's EHIL"]  # evaluate_online's figure stays where it has one
+    assert "| 1/5 |" in rows["the paper's BC (ResNet)"] and "| 2/5 |" in rows["ACT-style policy (laboratory)"]
+    assert "1/2 = 0.50" in rows["ACT-style policy (laboratory)"].split(" | ")[1]
+
+
+def test_the_fill_gauge_is_white_for_the_fill_and_black_beyond_along_the_frames_bottom():
+    from ehil.evaluation.bc_oracle import paint_fill_gauge
+
+    frame = np.random.default_rng(0).integers(1, 255, (96, 128, 3), dtype=np.uint8)
+    before = frame.copy()
+    g = paint_fill_gauge(frame, 0.25)
+    assert (g[:90] == frame[:90]).all() and (frame == before).all()  # above the gauge as it was; a copy
+    assert (g[90:, :32] == 255).all() and (g[90:, 32:] == 0).all()  # six rows: a sixteenth of 96
+    assert (paint_fill_gauge(frame, 1.3)[90:] == 255).all() and (paint_fill_gauge(frame, -0.1)[90:] == 0).all()
+    big = paint_fill_gauge(np.zeros((240, 320, 3), np.uint8), 0.5)
+    assert (big[225:, :160] == 255).all() and (big[:225] == 0).all() and (big[225:, 160:] == 0).all()
+
+
+def test_the_gauged_dataset_carries_each_frames_recorded_fill_and_keeps_its_index(dataset, tmp_path):
+    from ehil.data.ingest import load_frames
+    from ehil.data.label import fill_fractions
+    from ehil.evaluation.bc_oracle import paint_fill_gauge, write_gauged_dataset
+
+    out = write_gauged_dataset(dataset, tmp_path / "gauged", chunk=7, progress=False)
+    frames, gauged, fill = load_frames(dataset), load_frames(out), fill_fractions(dataset)
+    assert gauged.shape == frames.shape and (out / "index.parquet").read_bytes() == (dataset / "index.parquet").read_bytes()
+    assert fill.min() == 0 and fill.max() > 0.9  # the pours fill: the gauges differ
+    for i in (0, len(frames) // 2, len(frames) - 1):
+        assert (gauged[i] == paint_fill_gauge(frames[i], fill[i])).all()
+
+
+def test_the_oracle_runtime_shows_its_networks_the_worlds_true_fill(tmp_path):
+    from ehil.evaluation.bc_oracle import GAUGE_ROWS, GaugedRuntime
+    from ehil.sim.world import PouringWorld
+
+    seen = []
+
+    class Recording:  # the runtime's networks: what they were shown
+        method = "bc"
+
+        def infer(self, frame):
+            seen.append(frame)
+            return {"theta": 0.0}
+
+    world = PouringWorld(resolution=(160, 120))
+    obs = world.reset(18, 0)
+    while world.truth().target_ml < 0.3 * world.target.capacity * 1e6:  # pour until the target holds some
+        obs = world.step(0.6 if world.theta < 2.0 else 0.0)
+    fill = world.truth().target_ml / (world.target.capacity * 1e6)
+    assert 0.05 < fill < 1.0
+    g = GaugedRuntime(Recording())
+    assert g.infer(obs.frame) is obs.frame and g.method == "bc"  # the frame waits for the world
+    assert g.perceive(world, obs.frame) == {"theta": 0.0}
+    rows = round(120 * GAUGE_ROWS)
+    assert (seen[0][-rows:, :round(fill * 160)] == 255).all() and (seen[0][-rows:, round(fill * 160):] == 0).all()
+
+
+def test_the_oracle_is_paired_on_the_same_trials_and_refuses_trials_the_baselines_did_not_run(tmp_path):
+    from ehil.evaluation.bc_oracle import beside
+
+    def run(method, seeds, won):
+        rec = pd.DataFrame([{"trial_id": f"s_{s}_{method}", "suite": "success", "case": "seen", "scene": 17, "seed": s,
+                             "method": method, "success": s in won, "failure_causes": "" if s in won else "underfill",
+                             "duration_s": 40.0, "fill_fraction": 0.5} for s in seeds])
+        tr = pd.DataFrame([{"trial_id": t, "t": 0.0, "theta": 0.9} for t in rec.trial_id])
+        return rec, tr
+
+    (bc, bc_tr), (oracle, oracle_tr) = run("bc", range(4), {0}), run("bc_oracle_fill", range(4), {0, 1, 2})
+    bc.to_csv(tmp_path / "trials.csv", index=False)
+    bc_tr.to_parquet(tmp_path / "traces.parquet", index=False)
+    s = beside(oracle, oracle_tr, tmp_path, ["bc"], 40.0)
+    assert s["success"]["bc_oracle_fill"]["overall"]["successes"] == 3 and s["diagnostic"] == ["bc_oracle_fill"]
+    row = next(r for r in s["against"]["bc"] if r["method"] == "bc_oracle_fill")
+    assert row["gain"] == pytest.approx(0.5) and s["pour_ends"]["bc"]["ends"] == {"time_limit": 4}
+    more, more_tr = run("bc_oracle_fill", range(5), set())
+    with pytest.raises(ValueError, match=r"trials.csv: 1 of the oracle's trials are not there"):
+        beside(more, more_tr, tmp_path, ["bc"], 40.0)

@@ -20,7 +20,7 @@ STAGES = ("episodes", "ingest", "ingest_target_view", "label", "train_phase", "t
           "train_fill_dagger", "aggregate_fill2", "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3",
           "evaluate_online", "export", "explain")
 RESEARCH = ("world_failure_modes", "ablation", "rule_ablation", "diagnose", "hierarchy_dagger", "train_act",
-            "train_bc_long_horizon", "baselines")  # the laboratory's pipeline, research/dvc.yaml
+            "train_bc_long_horizon", "baselines", "bc_oracle_fill")  # the laboratory's pipeline, research/dvc.yaml
 METHOD_DOCUMENTS = ("success", "adaptability", "manipulability", "robustness")  # evaluate_online's figures per method
 
 
@@ -161,7 +161,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert agg["frames"] == len(rollouts) and agg["rollouts"]["trials"] == 1
     from ehil.models import io
 
-    fill, dagger = io.load(proj / "models/fill/model.pt")[1], io.load(proj / "models/fill_dagger/model.pt")[1]
+    dagger = io.load(proj / "models/fill_dagger/model.pt")[1]
     assert dagger["initialised_from"] == "fill" and dagger["aggregated"]["rounds"] == 1
     assert dagger["aggregated"]["frames"] == len(rollouts) and "retreat_fill" not in dagger
     # the second round: ehil_fill_reckon's rollouts on round 1's network, and a network trained on both rounds
@@ -209,7 +209,19 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     for m in ("ehil", "bc"):  # the paper's: the same trials, the same outcomes as evaluate_online's
         assert base["success"][m]["overall"] == online_doc["success"][m]["overall"], m
     assert {r["method"] for r in base["against_ehil"]} == set(base["success"])
+    for suite in ("adaptability", "manipulability", "robustness", "drawn"):  # each suite with its methods
+        assert set(base[suite]) == set(base["runs"][suite]), suite
+    assert "bc" in base["adaptability"] and "bc" not in online_doc["adaptability"]  # Table IV for BC: the lab's
+    lab_trials, product_trials = (pd.read_csv(proj / d / "trials.csv") for d in ("data/baselines", "data/online"))
+    key = ["suite", "case", "scene", "seed"]  # the same pours as evaluate_online's, suite by suite
+    assert set(map(tuple, lab_trials[lab_trials.suite != "adaptability"][key].to_numpy())) <= \
+        set(map(tuple, product_trials[key].to_numpy()))
     assert (proj / "models/act/model.pt").is_file() and (proj / "models/bc_long_horizon/model.pt").is_file()
+    # BC's oracle rung: BC fed the true fill, on the paper's BC's success trials, labelled a diagnosis
+    oracle = json.loads((proj / "breakdowns/bc_oracle_fill.json").read_text())
+    assert set(oracle["success"]) == {"bc_oracle_fill", "bc", "bc_long_horizon"} and oracle["diagnostic"] == ["bc_oracle_fill"]
+    assert oracle["success"]["bc_oracle_fill"]["overall"]["trials"] == base["success"]["bc"]["overall"]["trials"]
+    assert (proj / "data/bc_oracle_fill/models/bc/model.pt").is_file() and not (proj / "data/.bc_oracle_fill_frames").exists()
     # the rule ablation: the shipped method, each rule left out, the paper's EHIL, on the design draw alone
     rules = json.loads((proj / "breakdowns/rule_ablation.json").read_text())
     assert rules["draw"] == "design" and set(rules["methods"]) == {"ehil_fill_ends_pour", "ehil"}

@@ -40,14 +40,26 @@ act:  # stage train_act: the ACT-style baseline (issue 36; method act, ehil.mode
   lead: 20
 baselines:  # stage baselines: the baselines a reviewer asks for, on the product's suites' trials (issue 36)
   out_dir: data/baselines
-  # the paper's EHIL and BC as they are, BC at its honest best, the ACT-style policy; the shipped method's figures on the
-  # same trials are evaluate_online's (the trials are the same: world seeds by scene and trial, not by method)
-  methods: [ehil, bc, bc_long_horizon, act]
-  # The success suite. BC and the ACT-style policy take no goal (Table V) and have no logical graph
-  # (Table IV, which the suites run for methods with one); add robustness for the camera's degradations
-  # (1,120 more trials for the four methods, about 30 minutes on 2 cores).
-  suites: [success]
+  # Each suite's methods. A trial's world seed is set by its scene and number, not by its method, so
+  # these are evaluate_online's trials: the paper's EHIL and BC and the shipped method on the suites
+  # not listed here are evaluate_online's figures (breakdowns/online.json), read beside these.
+  runs:
+    # the paper's EHIL and BC as they are, BC at its honest best, the ACT-style policy: paired with EHIL
+    success: [ehil, bc, bc_long_horizon, act]
+    # Table IV's cases (a target not empty, or topped up) for the policies without a logical graph too:
+    # evaluate_online runs them only for methods with one
+    adaptability: [bc, bc_long_horizon, act]
+    manipulability: [bc_long_horizon, act]  # neither takes a goal (Table V): it fills whatever the goal
+    robustness: [bc_long_horizon, act]  # the camera moved, the lighting, a real camera's pipeline
+    drawn: [bc_long_horizon, act]  # the report draw: scenes no design step saw
 bc_long_horizon:  # stage train_bc_long_horizon: the paper's BC trained on the tilt further ahead (method bc_long_horizon)
   # Chosen on design trials (the success scenes at evaluate.seed=60000, 10 pours each: no suite's seed)
   # from 0.4 (the paper's BC, train.bc_horizon_s), 1.0 and 2.0 s: 7, 23 and 0 of 80 (docs/baselines.md).
   horizon_s: 1.0
+bc_oracle_fill:  # stage bc_oracle_fill: BC's oracle rung, the paper's BC fed the target's true fill (issue 36; a diagnosis)
+  out_dir: data/bc_oracle_fill
+  # the paper's BC's horizon: this rung changes what BC sees, nothing else
+  horizon_s: ${train.bc_horizon_s}
+  # on the success suite's trials, beside these methods on the same trials (stage baselines' records)
+  beside: [bc, bc_long_horizon]
+  beside_dir: ${laboratory.baselines.out_dir}

@@ -57,11 +57,13 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
 SUITES = ("success", "adaptability", "manipulability", "lambda", "robustness", "drawn")
 
 
-def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> list[Trial]:
+def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc"), adaptability_needs_graph: bool = True
+                ) -> list[Trial]:
     """The trials of the configured suites (``ev``: the ``evaluate`` config block) for ``methods``,
     each method on the same trials (scenes and world seeds): success, manipulability and robustness
-    for every method, adaptability for those with a logical graph (B(.), its states), the lambda
-    ablation for the paper's EHIL."""
+    for every method, adaptability for those with a logical graph (B(.), its states; every method
+    where not ``adaptability_needs_graph``: a target not empty, or topped up, is also a scene a
+    policy without states must pour into), the lambda ablation for the paper's EHIL."""
     base = int(ev.seed)
     seed = lambda scene, i: base + 100 * int(scene) + i  # noqa: E731 - the same trial for every method
     trials: list[Trial] = []
@@ -89,7 +91,7 @@ def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc")) -> lis
         cap = get_scene(int(c.scene)).container.capacity * 1e6
         k = cap / n_states
         for i in range(int(a.trials_per_case)):
-            for method in (m for m in methods if get_method(m).uses_lambda):
+            for method in (m for m in methods if get_method(m).uses_lambda or not adaptability_needs_graph):
                 if "initial_state" in c:  # Situation A: start in the middle of state k
                     add(Trial("adaptability", str(case), int(c.scene), seed(c.scene, 50 + i), method,
                               initial_fill_ml=mid_state_ml(c.initial_state, k)))

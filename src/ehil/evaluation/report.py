@@ -11,6 +11,7 @@ import json
 import sys
 from pathlib import Path
 
+from ehil.evaluation.online import SUITES
 from ehil.policy.methods import get_method
 from ehil.sim.world import CAMERA_PIPELINE, UNDISTURBED
 from ehil.tracking import read_metrics
@@ -20,6 +21,7 @@ BEGIN, END = "<!-- results:begin (python -m ehil.evaluation.report --write READM
 # The paper's Table II (100 trials each, 50 seen and 50 unseen) and its Table III, for comparison.
 PAPER = {"ehil": {"seen": (48, 50), "unseen": (44, 50), "overall": (92, 100)},
          "bc": {"seen": (35, 50), "unseen": (24, 50), "overall": (59, 100)}}
+SUITE_DOCUMENTS = tuple(s for s in SUITES if s != "lambda")  # the suites a method's row reads (lambda: EHIL's ablation)
 NAMES = {"ehil": "the paper's EHIL", "bc": "the paper's BC (ResNet)", "ehil_fill_ends_pour": "shipped: fill-paced EHIL",
          "bc_long_horizon": "BC at its best: 1 s horizon (laboratory)", "act": "ACT-style policy (laboratory)"}
 
@@ -51,11 +53,10 @@ def headline_table(root: Path) -> str:
     if lab.is_file():
         baselines = json.loads(lab.read_text())
         order = [r["method"] for r in baselines.get("against_ehil", [])] or list(baselines["success"])
-        for m in (m for m in order if m not in methods and m in baselines["success"]):
-            methods.append(m)
-            for doc in ("success", "manipulability", "robustness"):
-                if m in baselines.get(doc, {}):
-                    online.setdefault(doc, {})[m] = baselines[doc][m]
+        methods += [m for m in order if m not in methods and m in baselines["success"]]
+        for doc in SUITE_DOCUMENTS:  # a suite evaluate_online did not run for a method: the laboratory's
+            for m in (m for m in methods if m in baselines.get(doc, {})):
+                online.setdefault(doc, {}).setdefault(m, baselines[doc][m])
     drawn = "drawn" in online
     head = ("| method | seen 17-20 | unseen 21-24 | overall | adaptability (Table IV) | goal volumes (Table V) "
             "| camera moved, lighting; camera pipeline: MJPEG, exposure, noise, late frame |" + (" drawn scenes (report draw) |" if drawn else ""))
@@ -90,8 +91,8 @@ def headline_table(root: Path) -> str:
         note += (f" Drawn scenes: {n} trials of the report draw, scenes drawn from stated ranges that no design "
                  "step saw (docs/world.md).")
     if lab.is_file():
-        note += (" The laboratory's baselines ran the success suite's trials alone (stage baselines, "
-                 "docs/baselines.md).")
+        note += (" The rows evaluate_online does not run (BC at its honest best, the ACT-style policy, "
+                 "BC's adaptability) are the laboratory's stage baselines, on the same trials (docs/baselines.md).")
     return "\n".join(rows) + "\n" + note
 
 
