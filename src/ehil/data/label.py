@@ -321,14 +321,16 @@ def add_tilt_ahead(labels: pd.DataFrame, horizon_frames: int) -> pd.DataFrame:
     """BC's target: the tilt ``horizon_frames`` later in the same episode (the last tilt at the end).
     The tilt now is plain to see in the frame; where the operator takes the cup next is the action."""
     labels = labels.copy()
-    labels["tilt_ahead"] = tilt_later(labels, int(horizon_frames))
+    labels["tilt_ahead"] = tilts_later(labels, [int(horizon_frames)])[int(horizon_frames)]
     return labels
 
 
-def tilt_later(labels: pd.DataFrame, frames: int) -> pd.Series:
-    """Each frame's tilt ``frames`` later in the same episode (past the episode's end, its last tilt)."""
-    return (labels.sort_values("frame").groupby("episode_id").tilt
-            .transform(lambda s: s.shift(-int(frames)).fillna(s.iloc[-1])))
+def tilts_later(labels: pd.DataFrame, steps) -> dict[int, pd.Series]:
+    """For each j of ``steps``, each frame's tilt j frames later in the same episode (past the
+    episode's end, its last tilt): one sort and one grouping for every j."""
+    g = labels.sort_values("frame").groupby("episode_id").tilt
+    last = g.transform(lambda s: s.iloc[-1])
+    return {int(j): g.shift(-int(j)).fillna(last) for j in steps}
 
 
 def chunk_columns(chunk: int) -> list[str]:
@@ -341,7 +343,5 @@ def add_tilt_chunk(labels: pd.DataFrame, chunk: int) -> pd.DataFrame:
     (tilt_ahead_j, j frames later; past the episode's end its last tilt: the cup is put down)."""
     if int(chunk) < 1:
         raise ValueError(f"chunk {chunk}: at least one step ahead")
-    labels = labels.copy()
-    for j, col in enumerate(chunk_columns(chunk), start=1):
-        labels[col] = tilt_later(labels, j)
-    return labels
+    later = tilts_later(labels, range(1, int(chunk) + 1))
+    return labels.assign(**{col: later[j] for j, col in enumerate(chunk_columns(chunk), start=1)})

@@ -108,7 +108,7 @@ def write_bundle(out_dir, models_dir, limits, lam: float | None, resolution, fps
         "methods": [m.name for m in methods],
         # Each preset's config (the runtime builds it from these): a fill-paced one's fill network and its
         # rules with every setting, a BC one's network. The registered methods are named alone.
-        "method_configs": {m.name: m.config() for m in methods if m.name not in METHODS and hasattr(m, "config")},
+        "method_configs": {m.name: m.config() for m in methods if m.name not in METHODS},
         **({"demonstrators": {k: demonstrators[k] for k in ("retreat_fill", "overshoot", "episodes")}} if paced else {}),
         "models": {e.name: {**e.doc, "outputs": list(e.outputs)} for e in exported},
         "onnx_opset": ONNX_OPSET,
