@@ -574,6 +574,27 @@ laboratory:
     - report
     suites:
     - success
+  drawn_fill_round:
+    out_dir: data/drawn_fill_round
+    network: fill_dagger3
+    rollouts:
+      first: 1100
+      scenes: 80
+      trials_per_scene: 2
+      situations:
+      - empty
+      - initial
+      seed_offset: 800
+      keep_stride: 4
+      keep_above: 0.8
+    epochs: 2
+    lr: 0.0001
+    draws:
+    - design
+    - report
+    suites:
+    - success
+    - adaptability
   act:
     network:
       chunk: 40

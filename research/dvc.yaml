@@ -288,6 +288,75 @@ stages:
       - metrics/hierarchy_dagger.json:
           cache: false
 
+  drawn_fill_round:  # one more round of the fill network's aggregation, on drawn design scenes (issue 38)
+    wdir: ..
+    cmd: python pipelines/drawn_fill_round.py
+    deps:
+      - pipelines/drawn_fill_round.py
+      - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data
+      - src/ehil/models
+      - src/ehil/training
+      - src/ehil/policy
+      - src/ehil/deploy/__init__.py
+      - src/ehil/deploy/bundle.py
+      - src/ehil/deploy/export.py
+      - src/ehil/deploy/runtime.py
+      - src/ehil/rollout
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/online.py
+      - src/ehil/evaluation/lambda_tuning.py
+      - src/ehil/evaluation/aggregate.py
+      - src/ehil/evaluation/rule_ablation.py
+      - src/ehil/evaluation/hierarchy_dagger.py
+      - src/ehil/evaluation/drawn_round.py
+      - ${data.ingest.out_dir}
+      - ${data.target_view.out_dir}
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+      - ${train.out_dir}/action
+      - ${train.out_dir}/lambda.json
+      - ${train.out_dir}/${laboratory.drawn_fill_round.network}
+      - ${train.fill_dagger.rollouts.out_dir}  # every earlier round's frames stay in the set
+      - ${train.fill_dagger2.rollouts.out_dir}
+      - ${train.fill_dagger3.rollouts.out_dir}
+    params:
+      - method  # the shipped method: its pours are the round's, and it runs with both networks
+      - seed
+      - model
+      - train
+      - trainer
+      - world
+      - deploy.alpha_quantile
+      - evaluate
+      - laboratory.drawn_fill_round
+      - data.ingest
+      - data.label
+      - data.target_view
+    outs:
+      - breakdowns/drawn_fill_round.json:  # the whole document; metrics/drawn_fill_round.json holds its headline
+          cache: false
+      - ${laboratory.drawn_fill_round.out_dir}
+      - plots/drawn_fill_round.png
+      - plots/drawn_fill_round.csv  # the table: per suite, the network before and after, rate and interval
+      - metrics/drawn_fill_round.json:
+          cache: false
+
   train_act:  # the ACT-style baseline (issue 36): the policy a user would pick instead of the paper's BC
     wdir: ..
     cmd: python pipelines/train_act.py

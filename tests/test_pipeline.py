@@ -20,7 +20,7 @@ STAGES = ("episodes", "ingest", "ingest_target_view", "label", "train_phase", "t
           "train_fill_dagger", "aggregate_fill2", "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3",
           "evaluate_online", "export", "explain")
 RESEARCH = ("world_failure_modes", "ablation", "rule_ablation", "diagnose", "hierarchy_dagger", "train_act",
-            "train_bc_long_horizon", "baselines", "bc_oracle_fill")  # the laboratory's pipeline, research/dvc.yaml
+            "train_bc_long_horizon", "baselines", "bc_oracle_fill", "drawn_fill_round")  # the laboratory's, research/dvc.yaml
 METHOD_DOCUMENTS = ("success", "adaptability", "manipulability", "robustness")  # evaluate_online's figures per method
 
 
@@ -189,6 +189,8 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
 
     import pandas as pd
 
+    from ehil.models import io
+
     proj, _, run, dvc = repro
     assert not (proj / "breakdowns/diagnose.json").exists()  # not the product's: `dvc repro` does not run it
     res = run(*dvc, "repro", "research/dvc.yaml")
@@ -245,6 +247,16 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     assert set(dagger["offline"]) == {"ehil", "ehil_hierarchy_dagger"}
     for kind in ("phase", "state", "action"):
         assert (proj / "data/hierarchy_dagger/models" / kind / "model.pt").is_file()
+    # one more round of the fill network on drawn design scenes: the shipped method, its network before and after
+    drawn = json.loads((proj / "breakdowns/drawn_fill_round.json").read_text())
+    assert set(drawn["suites"]) == {"design draw"} and drawn["rollouts"]["round"] == 4
+    s = drawn["suites"]["design draw"]
+    assert s["ehil_fill_ends_pour"]["trials"] == s["after the drawn round"]["trials"] == s["gain"]["trials"] > 0
+    rolled = pd.read_csv(proj / "data/drawn_fill_round/rollouts.csv")
+    assert set(rolled.scene) == {1001} and not set(rolled.seed) & set(ablated.seed)
+    doc4 = io.load(proj / "data/drawn_fill_round/models/fill_dagger3/model.pt")[1]
+    assert doc4["initialised_from"] == "fill_dagger3" and doc4["aggregated"]["rounds"] == 4
+    assert io.load(proj / "models/fill_dagger3/model.pt")[1]["aggregated"]["rounds"] == 3  # the product's is kept
     ladder = yaml.safe_load((proj / "breakdowns/diagnose.json").read_text())
     rungs = ladder["rungs"]
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]

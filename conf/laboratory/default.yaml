@@ -17,6 +17,28 @@ hierarchy_dagger:  # stage hierarchy_dagger: DAgger of the robot's own frames fo
   # both on rule_ablation's trials.
   draws: [design, report]
   suites: [success]
+drawn_fill_round:  # stage drawn_fill_round: one more round of the fill network's aggregation, on drawn scenes (issue 38)
+  out_dir: data/drawn_fill_round
+  network: fill_dagger3  # the shipped method's fill network: the round trains it again from its weights
+  rollouts:  # the shipped method's pours, each view labelled by the target's true fill (a scale on a rig)
+    # Design-draw scenes no design trial pours (those are the band's first evaluate.rule_ablation.scenes,
+    # 1000-1039): 1100-1179. The report draw is never poured. Milk and cylinders, where the design draw
+    # fails most, are a quarter and a third of any draw.
+    first: 1100
+    scenes: 80
+    trials_per_scene: 2
+    situations: [empty, initial]  # the i-th pour of a scene: an empty target, then one not empty at the start
+    seed_offset: 800  # world seeds seed + 100 id + 800 + i: no design, report or catalogue trial's
+    keep_stride: 4  # as every round's
+    keep_above: 0.8
+  # Set before any trial ran, as every round's: two more epochs at the rounds' rate.
+  epochs: 2
+  lr: 1.0e-4
+  # Where the two networks are compared, on the same trials: the design draw (rule_ablation's trials,
+  # where the decision is made: the round is worth a product stage where its paired gain's interval
+  # there lies above zero), the report draw and the paper's suites (where it is reported).
+  draws: [design, report]
+  suites: [success, adaptability]
 act:  # stage train_act: the ACT-style baseline (issue 36; method act, ehil.models.networks.ActNet)
   # Trained as BC is (train: its frames, augmentation, optimiser, batch), with ACT's own loss.
   # chunk, lead: chosen on design trials (the success scenes at evaluate.seed=60000, 10 pours each: no

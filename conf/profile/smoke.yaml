@@ -100,6 +100,11 @@ laboratory:
       scenes: [18]
       trials_per_scene: 1
     epochs: {phase: 1, state: 1}
+  drawn_fill_round:
+    rollouts: {first: 1001, scenes: 1, trials_per_scene: 1}
+    epochs: 1
+    draws: [design]
+    suites: []
   act:
     network: {chunk: 5, d_model: 16, heads: 2, encoder_layers: 1, decoder_layers: 1, feedforward: 32, dropout: 0.1}
     epochs: 1

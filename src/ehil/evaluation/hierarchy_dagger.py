@@ -179,9 +179,10 @@ def aggregate(cfg, models_dir, labels_dir, progress: bool = True) -> tuple[pd.Da
     return records, index, {"slow_down_fill": float(demonstrators["retreat_fill"]), **summarise_rollouts(records, index, n)}
 
 
-def plot_rates(table: pd.DataFrame, out):
-    """Success per suite of the paper's EHIL, it with F1/F2 aggregated, and the shipped method, with
-    their 95 % intervals (one group of bars per suite)."""
+def plot_rates(table: pd.DataFrame, out,
+               title: str = "DAgger of the robot's frames for F1/F2: the paper's EHIL, no added rule"):
+    """Success per suite of each of ``table``'s methods (here the paper's EHIL, it with F1/F2
+    aggregated, and the shipped method), with their 95 % intervals (one group of bars per suite)."""
     from ehil.plotting import pyplot, save_figure
 
     plt = pyplot()
@@ -198,6 +199,6 @@ def plot_rates(table: pd.DataFrame, out):
     ax.set_ylim(0, 1)
     ax.set_ylabel("success rate (95 % interval)")
     ax.legend(fontsize=7, loc="upper left")
-    ax.set_title("DAgger of the robot's frames for F1/F2: the paper's EHIL, no added rule", fontsize=8)
+    ax.set_title(title, fontsize=8)
     fig.tight_layout()
     return save_figure(fig, out)
