@@ -36,6 +36,7 @@ def main() -> None:
         raise ValueError(f"laboratory.drawn_fill_round.network: {network!r}; method {method.name} reads "
                          f"{', '.join(method.networks)}")
     cfg_round = round_config(cfg, node, method.name, lab_models, out / "rollouts", out / "checkpoints")
+    copy_networks(p["models"], lab_models, method.networks)  # first: a folder that is the product's fails here
 
     # 1. The round: the shipped method pours the round's drawn scenes on its own networks.
     records, _, rollouts = aggregate_round(cfg_round, p["models"], p["labels"], network)
@@ -44,7 +45,6 @@ def main() -> None:
           f"rollouts poured; {rollouts['frames']} frames kept")
 
     # 2. The fill network trained again from its weights (the round's own code and augmentation).
-    copy_networks(p["models"], lab_models, method.networks)
     stage = f"train_{network}"
     STAGES[stage](cfg_round, data_hash(cfg_round, stage_dataset(cfg_round, stage)), None)
 

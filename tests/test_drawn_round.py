@@ -76,3 +76,6 @@ def test_the_networks_are_copied_so_the_round_never_writes_the_products(tmp_path
     assert lambda_path(dst).read_text() == '{"lambda": 0.2}'
     copy_networks(src, dst, ("fill_dagger3",))  # again: the copy replaces what a run before left
     assert model_path(dst, "fill_dagger3").read_bytes() == b"fill_dagger3"
+    with pytest.raises(ValueError, match="would overwrite the product's networks"):
+        copy_networks(src, tmp_path / "." / "models", ("phase",))
+    assert model_path(src, "phase").read_bytes() == b"phase"

@@ -67,6 +67,9 @@ def copy_networks(models_dir, lab_models, networks) -> None:
     """The method's networks and the tuned lambda copied (not linked: the round overwrites its own
     network there) into the laboratory's models folder."""
     lab_models = Path(lab_models)
+    if lab_models.resolve() == Path(models_dir).resolve():
+        raise ValueError(f"laboratory.drawn_fill_round.out_dir: its models folder {lab_models} is the product's "
+                         f"{models_dir}; the round would overwrite the product's networks")
     for name in networks:
         src, dst = model_path(models_dir, name), model_path(lab_models, name)
         if dst.parent.exists():
