@@ -10,13 +10,12 @@ import sys
 from pathlib import Path
 
 import pandas as pd
-from omegaconf import OmegaConf
 
 from ehil.config import load_params, paths
 from ehil.evaluation.aggregate import aggregate_round
 from ehil.evaluation.drawn_round import copy_networks, round_config
-from ehil.evaluation.hierarchy_dagger import paired_on, plot_rates
-from ehil.evaluation.online import evaluate_models, plan_trials, rate
+from ehil.evaluation.hierarchy_dagger import paired_on, plan_groups, plot_rates
+from ehil.evaluation.online import evaluate_models, rate
 from ehil.policy.methods import configure
 from ehil.tracking import data_hash, digest_files, publish
 from ehil.training.stages import STAGES, stage_dataset
@@ -49,13 +48,7 @@ def main() -> None:
     STAGES[stage](cfg_round, data_hash(cfg_round, stage_dataset(cfg_round, stage)), None)
 
     # 3. The shipped method with the network before and after, on the same trials.
-    n = int(cfg.data.label.n_states)
-    plans = {f"{d} draw": plan_trials(OmegaConf.merge(cfg.evaluate, {"drawn": {"draw": d}} if d == "report" else {
-        "drawn": {"draw": d, "scenes": cfg.evaluate.rule_ablation.scenes,
-                  "trials_per_scene": cfg.evaluate.rule_ablation.trials_per_scene}}), n, suites=("drawn",),
-        methods=[method.name]) for d in node.draws}
-    for suite in node.suites:
-        plans[str(suite)] = plan_trials(cfg.evaluate, n, suites=(str(suite),), methods=[method.name])
+    plans = plan_groups(cfg, node.draws, node.suites, [method.name])
     trials = [t for ts in plans.values() for t in ts]
     groups = [g for g, ts in plans.items() for _ in ts]
     runs = {}

@@ -13,8 +13,8 @@ import pandas as pd
 from omegaconf import OmegaConf
 
 from ehil.config import load_params, paths
-from ehil.evaluation.hierarchy_dagger import aggregate, paired_on, plot_rates, test_accuracy
-from ehil.evaluation.online import evaluate_models, plan_trials, rate
+from ehil.evaluation.hierarchy_dagger import aggregate, paired_on, plan_groups, plot_rates, test_accuracy
+from ehil.evaluation.online import evaluate_models, rate
 from ehil.policy.methods import configure
 from ehil.tracking import data_hash, digest_files, publish
 from ehil.training.stages import train_action, train_hierarchy_dagger
@@ -49,16 +49,9 @@ def main() -> None:
     offline = {"ehil": test_accuracy(p["models"], p["dataset"], labels), NAME: test_accuracy(models, p["dataset"], labels)}
 
     # 3. The paper's EHIL on the new networks, on trials the reference stages ran with the old ones.
-    n = int(cfg.data.label.n_states)
-    groups = {f"{d} draw": OmegaConf.merge(cfg.evaluate, {"drawn": {"draw": d}} if d == "report" else {"drawn": {
-        "draw": d, "scenes": cfg.evaluate.rule_ablation.scenes,
-        "trials_per_scene": cfg.evaluate.rule_ablation.trials_per_scene}}) for d in node.draws}
-    references = {f"{d} draw": Path(cfg.evaluate.out_dir if d == "report" else cfg.evaluate.rule_ablation.out_dir)
-                  for d in node.draws}
-    plans = {g: plan_trials(ev, n, suites=("drawn",), methods=["ehil"]) for g, ev in groups.items()}
-    for suite in node.suites:
-        plans[str(suite)] = plan_trials(cfg.evaluate, n, suites=(str(suite),), methods=["ehil"])
-        references[str(suite)] = Path(cfg.evaluate.out_dir)
+    plans = plan_groups(cfg, node.draws, node.suites, ["ehil"])
+    references = {g: Path(cfg.evaluate.rule_ablation.out_dir if g == "design draw" else cfg.evaluate.out_dir)
+                  for g in plans}
     trials = [t for ts in plans.values() for t in ts]
     done, _, files = evaluate_models(cfg, models, p["labels"], trials, ["ehil"])
     done.insert(0, "group", [g for g, ts in plans.items() for _ in ts])

@@ -79,3 +79,20 @@ def test_the_networks_are_copied_so_the_round_never_writes_the_products(tmp_path
     with pytest.raises(ValueError, match="would overwrite the product's networks"):
         copy_networks(src, tmp_path / "." / "models", ("phase",))
     assert model_path(src, "phase").read_bytes() == b"phase"
+
+
+def test_the_laboratory_plans_the_design_draw_on_rule_ablations_trials_and_the_report_draw_as_evaluate_online():
+    from ehil.evaluation.hierarchy_dagger import plan_groups
+
+    cfg = compose()
+    n = int(cfg.data.label.n_states)
+    plans = plan_groups(cfg, ["design", "report"], ["success"], ["ehil_fill_ends_pour"])
+    assert list(plans) == ["design draw", "report draw", "success"]
+    ra = cfg.evaluate.rule_ablation
+    design = {t.scene for t in plans["design draw"]}
+    assert design == set(range(draws()["design"].start, draws()["design"].start + int(ra.scenes)))
+    assert len(plans["design draw"]) == int(ra.scenes) * int(ra.trials_per_scene)
+    report = plan_trials(cfg.evaluate, n, suites=("drawn",), methods=["ehil_fill_ends_pour"])  # evaluate.drawn: report
+    assert [t.seed for t in plans["report draw"]] == [t.seed for t in report]
+    success = plan_trials(cfg.evaluate, n, suites=("success",), methods=["ehil_fill_ends_pour"])
+    assert [(t.scene, t.seed) for t in plans["success"]] == [(t.scene, t.seed) for t in success]

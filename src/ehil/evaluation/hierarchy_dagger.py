@@ -27,6 +27,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pandas as pd
+from omegaconf import OmegaConf
 
 from ehil.data.label import LabelError, phases_from_truth, states_from_phases
 from ehil.evaluation import online
@@ -128,6 +129,19 @@ def plan(cfg, method: str = "ehil") -> list[Trial]:
 
 
 PAIRED_KEY = ["suite", "case", "scene", "seed"]
+
+
+def plan_groups(cfg, draws, suites, methods) -> dict[str, list]:
+    """The laboratory's trials by group, each method on the same trials: ``"<draw> draw"`` for each
+    of ``draws`` (the design draw on rule_ablation's scenes and pours, where a design is decided;
+    the report draw as ``evaluate.drawn`` sets it), then each of ``suites`` as ``evaluate`` sets it."""
+    n, ev = int(cfg.data.label.n_states), cfg.evaluate
+    design = {"scenes": ev.rule_ablation.scenes, "trials_per_scene": ev.rule_ablation.trials_per_scene}
+    plans = {f"{d} draw": online.plan_trials(OmegaConf.merge(ev, {"drawn": {"draw": str(d), **(
+        {} if str(d) == "report" else design)}}), n, suites=("drawn",), methods=list(methods)) for d in draws}
+    for suite in suites:
+        plans[str(suite)] = online.plan_trials(ev, n, suites=(str(suite),), methods=list(methods))
+    return plans
 
 
 def paired_on(records: pd.DataFrame, reference: pd.DataFrame, method: str) -> dict:
