@@ -319,6 +319,7 @@ stages:
       - ${train.out_dir}/fill_dagger
       - ${train.out_dir}/fill_dagger2
       - ${train.out_dir}/fill_dagger3
+      - ${train.out_dir}/fill_dagger4
       - ${data.target_view.out_dir}
     params:
       - train.frame_stride  # train accuracy is over the frames trained on
@@ -406,6 +407,7 @@ stages:
       '1': {stage: aggregate_fill, network: fill_dagger, init: fill, preset: ehil_fill_stop, rollouts: data/fill_rollouts}
       '2': {stage: aggregate_fill2, network: fill_dagger2, init: fill_dagger, preset: ehil_fill_reckon, rollouts: data/fill_rollouts2}
       '3': {stage: aggregate_fill3, network: fill_dagger3, init: fill_dagger2, preset: ehil_fill_lead, rollouts: data/fill_rollouts3}
+      '4': {stage: aggregate_fill4, network: fill_dagger4, init: fill_dagger3, preset: ehil_fill_ends_pour_dagger3, rollouts: data/fill_rollouts4}
     do:
       cmd: python pipelines/aggregate_fill.py ${item.stage}
       deps:
@@ -456,6 +458,7 @@ stages:
         - train.fill.top_fill
         - train.${item.network}.earlier_rollouts  # the round's number (its rollouts' names)
         - train.${item.network}.rollouts
+        - evaluate.rule_ablation.scenes  # the design trials' scenes, which no round pours
       outs:
         - ${item.rollouts}
         - metrics/${item.stage}.json:
@@ -466,6 +469,7 @@ stages:
       '1': {network: fill_dagger, init: fill, rollouts: data/fill_rollouts}
       '2': {network: fill_dagger2, init: fill_dagger, rollouts: data/fill_rollouts2}
       '3': {network: fill_dagger3, init: fill_dagger2, rollouts: data/fill_rollouts3}
+      '4': {network: fill_dagger4, init: fill_dagger3, rollouts: data/fill_rollouts4}
     do:
       cmd: python pipelines/train_fill_dagger.py ${item.network}
       deps:
@@ -543,6 +547,7 @@ stages:
       - ${train.out_dir}/fill_dagger
       - ${train.out_dir}/fill_dagger2
       - ${train.out_dir}/fill_dagger3
+      - ${train.out_dir}/fill_dagger4
       - ${train.out_dir}/lambda.json
     params:
       - method  # the shipped method's rules (conf/method/ehil_fill_ends_pour.yaml, as composed)
@@ -597,6 +602,7 @@ stages:
       - ${train.out_dir}/fill_dagger
       - ${train.out_dir}/fill_dagger2
       - ${train.out_dir}/fill_dagger3
+      - ${train.out_dir}/fill_dagger4
       - ${train.out_dir}/lambda.json
       - breakdowns/tune_lambda.json
       - breakdowns/offline.json

@@ -164,6 +164,7 @@ train:
     fill_dagger: 2
     fill_dagger2: 2
     fill_dagger3: 2
+    fill_dagger4: 2
   bc_horizon_s: 0.4
   action_phases:
   - 1
@@ -297,6 +298,44 @@ train:
         sigma:
         - 0.0
         - 12.0
+  fill_dagger4:
+    init_from: fill_dagger3
+    lr: 0.0001
+    earlier_rollouts:
+    - data/fill_rollouts
+    - data/fill_rollouts2
+    - data/fill_rollouts3
+    rollouts:
+      out_dir: data/fill_rollouts4
+      method: ehil_fill_ends_pour_dagger3
+      scenes:
+        draw: design
+        first: 1100
+        count: 80
+      trials_per_scene: 2
+      seed_offset: 800
+      keep_stride: 4
+      keep_above: 0.8
+      situations:
+      - empty
+      - initial
+    augment:
+      camera:
+        rotate_deg: 5
+        zoom:
+        - 0.85
+        - 1.05
+        shift: 0.15
+      jpeg:
+        p: 0.5
+        quality:
+        - 20
+        - 90
+      noise:
+        p: 0.5
+        sigma:
+        - 0.0
+        - 12.0
 trainer:
   _target_: lightning.Trainer
   accelerator: cpu
@@ -312,7 +351,7 @@ trainer:
 method:
   name: ehil_fill_ends_pour
   algorithm: fill_paced_ehil
-  fill_network: fill_dagger3
+  fill_network: fill_dagger4
   rules:
     reckoned_stop:
       frames: 25
@@ -576,15 +615,17 @@ laboratory:
     - success
   drawn_fill_round:
     out_dir: data/drawn_fill_round
-    network: fill_dagger3
+    network: fill_dagger4
     rollouts:
-      first: 1100
-      scenes: 80
+      scenes:
+        draw: design
+        first: 1180
+        count: 80
       trials_per_scene: 2
       situations:
       - empty
       - initial
-      seed_offset: 800
+      seed_offset: 900
       keep_stride: 4
       keep_above: 0.8
     epochs: 2

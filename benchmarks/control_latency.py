@@ -27,7 +27,7 @@ from ehil.deploy.export import write_bundle
 from ehil.deploy.runtime import Runtime
 from ehil.models import io
 from ehil.policy.constraints import SafetyLimits
-from ehil.policy.methods import known_methods
+from ehil.policy.methods import FILL_NETWORKS, known_methods
 from ehil.training.stages import act_model_cfg
 
 METHODS = tuple(known_methods(laboratory=True))  # the paper's, every preset and the laboratory's baselines
@@ -49,7 +49,7 @@ def bundle_for(profile: str, out: Path) -> tuple[Path, tuple[int, int], tuple[in
                              ("state_target", io.build("state", model_cfg, n), {"view": view}),
                              *((kind, io.build("fill", model_cfg, n),
                                 {"view": view})
-                               for kind in ("fill", "fill_dagger", "fill_dagger2", "fill_dagger3"))):
+                               for kind in FILL_NETWORKS)):
         arch = ("state" if kind == "state_target" else "fill" if kind.startswith("fill") else
                 "bc" if kind.startswith("bc") else kind)  # its architecture
         io.save(out / "models" / kind / "model.pt", net, arch, model_cfg, n, **extra)

@@ -1,10 +1,11 @@
-"""DVC stages `aggregate_fill@1` to `@3`: a round of data aggregation (DAgger) for the
-fill network. The round's method pours on the training scenes in the world (round 1: ehil_fill_stop;
-round 2: ehil_fill_reckon on round 1's network; round 3: ehil_fill_lead on round 2's, in Table IV's
-situations too); the target's view of every state it visits (every 4th step, and every step at
-least 80 % full) is kept with the target's true fill, which a scale reads on a rig
-(train.<network>.rollouts). Stages train_fill_dagger@1 to @3 train on them.
-``python pipelines/aggregate_fill.py [aggregate_fill2|aggregate_fill3] [overrides...]``."""
+"""DVC stages `aggregate_fill@1` to `@4`: a round of data aggregation (DAgger) for the fill
+network. The round's method pours in the world: rounds 1-3 on the training scenes (round 1:
+ehil_fill_stop; round 2: ehil_fill_reckon on round 1's network; round 3: ehil_fill_lead on round
+2's, in Table IV's situations too); round 4 the shipped rules on round 3's network, in drawn scenes
+of the design draw (ehil_fill_ends_pour_dagger3). The target's view of every state it visits
+(every 4th step, and every step at least 80 % full) is kept with the target's true fill, which a
+scale reads on a rig (train.<network>.rollouts). Stages train_fill_dagger@1 to @4 train on them.
+``python pipelines/aggregate_fill.py [aggregate_fill2|aggregate_fill3|aggregate_fill4] [overrides...]``."""
 
 import sys
 

@@ -1,10 +1,11 @@
 """DVC stage `drawn_fill_round` (the laboratory's, research/dvc.yaml): one more round of the fill
-network's data aggregation, on drawn scenes of the design draw that no design trial pours
-(``ehil.evaluation.drawn_round``). The shipped method pours there; its kept views, labelled with the
-target's true fill (a scale's reading on a rig), join every earlier round's; the shipped fill
-network trains again from its weights with its round's code. Then the shipped method runs with the
-network before and after on the same trials: the design draw (where the decision is made), the
-report draw and the paper's suites (where it is reported)."""
+network's data aggregation, on drawn scenes of the design draw that no design trial and no product
+round pours (``ehil.evaluation.drawn_round``). The shipped method pours there; its kept views,
+labelled with the target's true fill (a scale's reading on a rig), join every earlier round's; the
+shipped fill network trains again from its weights with its round's code. Then the shipped method
+runs with the network before and after on the same trials: the design draw (where the decision is
+made), the report draw and the paper's suites (where it is reported). It decided the product's
+round 4 (``aggregate_fill4``); run on the product now, it asks the same of a fifth round."""
 
 import sys
 from pathlib import Path

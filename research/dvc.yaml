@@ -144,6 +144,7 @@ stages:
       - ${train.out_dir}/fill_dagger
       - ${train.out_dir}/fill_dagger2
       - ${train.out_dir}/fill_dagger3
+      - ${train.out_dir}/fill_dagger4
       - ${train.out_dir}/lambda.json
     params:
       - method  # the shipped method's rules (conf/method/ehil_fill_ends_pour.yaml, as composed)
@@ -205,7 +206,7 @@ stages:
       - ${train.out_dir}/phase
       - ${train.out_dir}/state
       - ${train.out_dir}/action
-      - ${train.out_dir}/fill_dagger3  # the shipped preset's fill network
+      - ${train.out_dir}/fill_dagger4  # the shipped preset's fill network
       - ${train.out_dir}/lambda.json
     params:
       - method  # the shipped method's rules (conf/method/ehil_fill_ends_pour.yaml, as composed)
@@ -335,6 +336,7 @@ stages:
       - ${train.fill_dagger.rollouts.out_dir}  # every earlier round's frames stay in the set
       - ${train.fill_dagger2.rollouts.out_dir}
       - ${train.fill_dagger3.rollouts.out_dir}
+      - ${train.fill_dagger4.rollouts.out_dir}
     params:
       - method  # the shipped method: its pours are the round's, and it runs with both networks
       - seed

@@ -128,7 +128,9 @@ def write_untrained_networks(models_dir, model_cfg: dict, n_states: int, view: d
             ("bc", io.build("bc", model_cfg, n_states), "bc", {"output_scale": 1.0, "horizon_s": 0.4})]
     if view is not None:
         nets.append(("state_target", io.build("state", model_cfg, n_states), "state", {"view": view}))
-        for folder in ("fill", "fill_dagger", "fill_dagger2", "fill_dagger3"):  # each with its own random weights
+        from ehil.policy.methods import FILL_NETWORKS
+
+        for folder in FILL_NETWORKS:  # each with its own random weights
             nets.append((folder, io.build("fill", model_cfg, n_states), "fill", {"view": view}))
     for folder, net, kind, extra in nets:
         io.save(Path(models_dir) / folder / "model.pt", net, kind, model_cfg, n_states, **extra)

@@ -1,66 +1,77 @@
-"""One more round of the fill network's aggregation on drawn design scenes (issue 38, the
-laboratory's stage drawn_fill_round): the round pours only design scenes the decision trials do
-not, never the report draw, and trains the shipped fill network again with its own round's code."""
+"""Rounds of the fill network's aggregation on drawn design scenes (issue 38: the product's round 4,
+aggregate_fill4, and the laboratory's stage drawn_fill_round on top of it): a round pours only design
+scenes the decision trials do not, never the report draw, and the laboratory's round trains the
+shipped fill network again with its own round's code on scenes no product round poured."""
 
 import pytest
 from omegaconf import OmegaConf
 
 from ehil.config import compose
-from ehil.evaluation.aggregate import plan_rollouts
-from ehil.evaluation.drawn_round import copy_networks, round_config, round_scenes
+from ehil.evaluation.aggregate import plan_rollouts, round_scenes
+from ehil.evaluation.drawn_round import copy_networks, round_config
 from ehil.evaluation.online import plan_trials
 from ehil.vocabulary import lambda_path, model_path
 from ehil.vocabulary.scenes import draws
 
 
-def node(**rollouts):
-    base = {"first": 1100, "scenes": 80, "trials_per_scene": 2, "situations": ["empty", "initial"],
-            "seed_offset": 800, "keep_stride": 4, "keep_above": 0.8}
-    return OmegaConf.create({"network": "fill_dagger3", "epochs": 2, "lr": 1e-4, "rollouts": {**base, **rollouts}})
-
-
-def test_the_round_pours_design_scenes_the_design_trials_do_not_and_never_the_report_draw():
-    assert round_scenes(node(), 40) == list(range(1100, 1180))
-    with pytest.raises(ValueError, match=r"design trials pour scenes 1000-1039.*1040 or later"):
-        round_scenes(node(first=1030), 40)
+def test_a_round_pours_design_scenes_the_design_trials_do_not_and_never_the_report_draw():
+    spec = {"draw": "design", "first": 1100, "count": 80}
+    where = "train.fill_dagger4.rollouts.scenes"
+    assert round_scenes(spec, 40, where) == list(range(1100, 1180))
+    assert round_scenes([18, 19], 40, where) == [18, 19]  # the training scenes, as rounds 1-3 pour
+    with pytest.raises(ValueError, match=r"fill_dagger4.rollouts.scenes: scene 1030 is a design trial's.*1000-1039"):
+        round_scenes({**spec, "first": 1030}, 40, where)
     report = draws()["report"].start
     with pytest.raises(ValueError, match="leave the design draw's band 1000-1999"):
-        round_scenes(node(first=report), 40)
+        round_scenes({**spec, "first": report}, 40, where)
     with pytest.raises(ValueError, match="leave the design draw's band"):
-        round_scenes(node(first=1990, scenes=20), 40)
+        round_scenes({**spec, "first": 1990, "count": 20}, 40, where)
+    with pytest.raises(ValueError, match=f"scene {report} is the report draw's"):
+        round_scenes([18, report], 40, where)
+    with pytest.raises(ValueError, match=r"drawn scenes are \{draw: design"):
+        round_scenes({**spec, "draw": "report"}, 40, where)
 
 
-def test_no_rollout_of_the_round_shares_a_world_seed_with_a_design_or_report_trial():
+def round_trials(cfg, r, round_number):
+    ids = round_scenes(r.scenes, int(cfg.evaluate.rule_ablation.scenes), "x")
+    return plan_rollouts(ids, int(r.trials_per_scene), int(cfg.seed), int(r.seed_offset), "ehil_fill_ends_pour",
+                         round_number, list(r.situations), int(cfg.data.label.n_states))
+
+
+def test_no_drawn_rollout_shares_a_world_seed_with_a_design_or_report_trial_or_another_round():
     cfg = compose()
-    ids = round_scenes(cfg.laboratory.drawn_fill_round, int(cfg.evaluate.rule_ablation.scenes))
-    r = cfg.laboratory.drawn_fill_round.rollouts
-    rollouts = plan_rollouts(ids, int(r.trials_per_scene), int(cfg.seed), int(r.seed_offset), "ehil_fill_ends_pour",
-                             4, list(r.situations), int(cfg.data.label.n_states))
-    assert {t.case for t in rollouts} == {"round4", "round4_initial"}
+    product = round_trials(cfg, cfg.train.fill_dagger4.rollouts, 4)  # stage aggregate_fill4
+    lab = round_trials(cfg, cfg.laboratory.drawn_fill_round.rollouts, 5)  # stage drawn_fill_round, on round 4
+    assert {t.case for t in product} == {"round4", "round4_initial"} and len(product) == 160
+    assert not {t.scene for t in product} & {t.scene for t in lab}
     n = int(cfg.data.label.n_states)
     seeds = set()
     for draw, extra in (("design", {"scenes": cfg.evaluate.rule_ablation.scenes,
                                     "trials_per_scene": cfg.evaluate.rule_ablation.trials_per_scene}), ("report", {})):
         ev = OmegaConf.merge(cfg.evaluate, {"drawn": {"draw": draw, **extra}})
         seeds |= {t.seed for t in plan_trials(ev, n, suites=("drawn",), methods=["ehil_fill_ends_pour"])}
-    assert len(seeds) == 320 and not seeds & {t.seed for t in rollouts}
+    assert len(seeds) == 320 and not seeds & {t.seed for t in product} and not seeds & {t.seed for t in lab}
+    assert not {t.seed for t in product} & {t.seed for t in lab}
 
 
 def test_the_round_trains_the_shipped_network_from_its_weights_on_every_rounds_frames(tmp_path):
     cfg = compose()
     lab = cfg.laboratory.drawn_fill_round
     rc = round_config(cfg, lab, "ehil_fill_ends_pour", tmp_path / "models", tmp_path / "rollouts", tmp_path / "ckpt")
-    d = rc.train.fill_dagger3
-    assert d.init_from == "fill_dagger3" and d.lr == lab.lr and rc.train.epochs.fill_dagger3 == lab.epochs
-    assert list(d.earlier_rollouts) == [cfg.train.fill_dagger.rollouts.out_dir, cfg.train.fill_dagger2.rollouts.out_dir,
-                                        cfg.train.fill_dagger3.rollouts.out_dir]
+    d = rc.train.fill_dagger4
+    assert d.init_from == "fill_dagger4" and d.lr == lab.lr and rc.train.epochs.fill_dagger4 == lab.epochs
+    assert list(d.earlier_rollouts) == [cfg.train[n].rollouts.out_dir
+                                        for n in ("fill_dagger", "fill_dagger2", "fill_dagger3", "fill_dagger4")]
     assert d.rollouts.out_dir == str(tmp_path / "rollouts") and d.rollouts.method == "ehil_fill_ends_pour"
-    assert list(d.rollouts.scenes) == list(range(1100, 1180)) and list(d.rollouts.situations) == ["empty", "initial"]
+    assert list(d.rollouts.scenes) == list(range(1180, 1260)) and list(d.rollouts.situations) == ["empty", "initial"]
     assert rc.train.out_dir == str(tmp_path / "models") and rc.train.checkpoints_dir == str(tmp_path / "ckpt")
-    assert d.augment == cfg.train.fill_dagger3.augment  # the round's own augmentation, camera pipeline included
-    assert cfg.train.fill_dagger3.init_from == "fill_dagger2"  # the product's config is left as it was
+    assert d.augment == cfg.train.fill_dagger3.augment  # the rounds' own augmentation, camera pipeline included
+    assert cfg.train.fill_dagger4.init_from == "fill_dagger3"  # the product's config is left as it was
     with pytest.raises(ValueError, match="laboratory.drawn_fill_round.network: 'fill'"):
         round_config(cfg, OmegaConf.merge(lab, {"network": "fill"}), "ehil_fill_ends_pour", tmp_path, tmp_path, tmp_path)
+    again = OmegaConf.merge(lab, {"rollouts": {"scenes": {"first": 1150}}})  # round 4's scenes 1150-1179 again
+    with pytest.raises(ValueError, match=r"scenes 1150-1179 are poured by the product's round \(train.fill_dagger4"):
+        round_config(cfg, again, "ehil_fill_ends_pour", tmp_path, tmp_path, tmp_path)
 
 
 def test_the_networks_are_copied_so_the_round_never_writes_the_products(tmp_path):

@@ -45,16 +45,21 @@ def test_the_config_names_each_round_after_the_one_before(smoke_cfg):
     from ehil.config import load_params
 
     for cfg in (smoke_cfg, load_params()):  # the smoke profile and the default params.yaml
-        r1, r2, r3 = cfg.train.fill_dagger, cfg.train.fill_dagger2, cfg.train.fill_dagger3
-        assert list(ROUNDS.values()) == ["fill_dagger", "fill_dagger2", "fill_dagger3"]
+        r1, r2, r3, r4 = (cfg.train[n] for n in ("fill_dagger", "fill_dagger2", "fill_dagger3", "fill_dagger4"))
+        assert list(ROUNDS.values()) == ["fill_dagger", "fill_dagger2", "fill_dagger3", "fill_dagger4"]
         assert list(r1.earlier_rollouts) == []  # the first round: none before it
         assert list(r2.earlier_rollouts) == [r1.rollouts.out_dir] and r2.rollouts.out_dir != r1.rollouts.out_dir
         assert list(r3.earlier_rollouts) == [r1.rollouts.out_dir, r2.rollouts.out_dir]
+        assert list(r4.earlier_rollouts) == [r1.rollouts.out_dir, r2.rollouts.out_dir, r3.rollouts.out_dir]
         assert r2.init_from == "fill_dagger" and r2.rollouts.method == "ehil_fill_reckon"
         assert r3.init_from == "fill_dagger2" and r3.rollouts.method == "ehil_fill_lead"
         assert get_method(r2.rollouts.method).networks[-1] == "fill_dagger"  # round 2 pours on round 1's network
         assert get_method(r3.rollouts.method).networks[-1] == "fill_dagger2"  # round 3 on round 2's
-        for before, after in ((r1, r2), (r2, r3)):
+        assert r4.init_from == "fill_dagger3" and get_method(r4.rollouts.method).networks[-1] == "fill_dagger3"
+        shipped = get_method("ehil_fill_ends_pour")  # round 4 pours the shipped rules, on round 3's network
+        assert get_method(r4.rollouts.method).config()["rules"] == shipped.config()["rules"]
+        assert shipped.fill_network == "fill_dagger4"
+        for before, after in ((r1, r2), (r2, r3), (r3, r4)):
             assert after.rollouts.seed_offset >= before.rollouts.seed_offset + before.rollouts.trials_per_scene
 
 
@@ -234,11 +239,12 @@ def test_a_sweep_jobs_rounds_write_and_read_its_own_folders(smoke_cfg, tmp_path)
 
     rounds = job_rounds(smoke_cfg, tmp_path / "job")
     first, second = str(tmp_path / "job/fill_rollouts"), str(tmp_path / "job/fill_rollouts2")
-    third = str(tmp_path / "job/fill_rollouts3")
+    third, fourth = str(tmp_path / "job/fill_rollouts3"), str(tmp_path / "job/fill_rollouts4")
     assert rounds == {"fill_dagger": {"rollouts": {"out_dir": first}},
                       "fill_dagger2": {"rollouts": {"out_dir": second}, "earlier_rollouts": [first]},
-                      "fill_dagger3": {"rollouts": {"out_dir": third}, "earlier_rollouts": [first, second]}}
-    assert set(STEPS) == set(ROUNDS) == {"aggregate_fill", "aggregate_fill2", "aggregate_fill3"}
+                      "fill_dagger3": {"rollouts": {"out_dir": third}, "earlier_rollouts": [first, second]},
+                      "fill_dagger4": {"rollouts": {"out_dir": fourth}, "earlier_rollouts": [first, second, third]}}
+    assert set(STEPS) == set(ROUNDS) == {"aggregate_fill", "aggregate_fill2", "aggregate_fill3", "aggregate_fill4"}
 
 
 def test_train_fill_dagger_refuses_a_network_that_is_not_a_fill_network(view_cfg):
@@ -303,7 +309,7 @@ def test_offline_evaluation_runs_each_network_once_however_many_variants_share_i
     kept = [m.name for m in distinct_predictions(methods)]
     # The first method of each fill network, in known_methods' order; the other presets predict the same column.
     assert kept == ["ehil", "bc", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_lead",
-                    "ehil_fill_ends_pour"]
+                    "ehil_fill_ends_pour_dagger3", "ehil_fill_ends_pour"]
     # Every network is still run: the kept methods' networks are all the methods'.
     assert networks_of(kept) == networks_of(methods)
     assert [m.name for m in distinct_predictions(["ehil_fill_stream_tilt", "ehil"])] == ["ehil_fill_stream_tilt", "ehil"]

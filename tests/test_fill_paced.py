@@ -330,8 +330,9 @@ PRESETS = {
     "ehil_fill_lead_dagger3": ("fill_dagger3", ("reckoned_stop", "lead_stop", "stall_stop", *PAPERS)),
     "ehil_fill_tilt_back": ("fill_dagger3", ("reckoned_stop", "lead_stop", "stall_stop", *PAPERS, "tilt_back")),
     "ehil_fill_stream_tilt": ("fill_dagger3", ORDER),
-    "ehil_fill_ends_pour": ("fill_dagger3", ORDER),
-    "ehil_fill_kept_rules": ("fill_dagger3", ("reckoned_stop", "hold_back_f1", "state_from_fill", "fill_stop",
+    "ehil_fill_ends_pour_dagger3": ("fill_dagger3", ORDER),
+    "ehil_fill_ends_pour": ("fill_dagger4", ORDER),
+    "ehil_fill_kept_rules": ("fill_dagger4", ("reckoned_stop", "hold_back_f1", "state_from_fill", "fill_stop",
                                               "slowing_onset")),
 }
 
@@ -353,10 +354,13 @@ def test_each_preset_composes_to_the_rules_it_says(name):
 def test_the_shipped_preset_differs_from_the_one_before_by_its_margin_alone():
     from ehil.policy.methods import get_method
 
-    ends, stream = get_method("ehil_fill_ends_pour").config(), get_method("ehil_fill_stream_tilt").config()
+    # The shipped rules on round 3's network (what round 4 pours with) against the preset before them.
+    ends, stream = get_method("ehil_fill_ends_pour_dagger3").config(), get_method("ehil_fill_stream_tilt").config()
     assert ends["rules"]["hold_back_f1"] == {"margin": 0.0} and stream["rules"]["hold_back_f1"] == {"margin": 0.05}
     ends["rules"]["hold_back_f1"] = stream["rules"]["hold_back_f1"]
     assert {**ends, "name": stream["name"]} == stream
+    shipped = get_method("ehil_fill_ends_pour").config()  # the same rules on round 4's network
+    assert shipped["fill_network"] == "fill_dagger4" and shipped["rules"] == get_method("ehil_fill_ends_pour_dagger3").config()["rules"]
     lead = get_method("ehil_fill_lead").config()["rules"]
     assert lead["lead_stop"] == {"lead_s": 0.28} and lead["stall_stop"]["above"] == 0.75
 

@@ -148,6 +148,8 @@ def test_the_camera_pose_augmentation_moves_turns_and_zooms_the_picture(train_cf
     own = OmegaConf.to_container(train_cfg.train.fill_dagger3.augment)
     assert set(own) == {"camera", "jpeg", "noise"}
     assert stages.round_augment(train_cfg, "fill_dagger3") == {**stages.fill_augment(train_cfg), **own}
+    # Round 4 (drawn scenes) trains as round 3 did, as the laboratory's round that decided it.
+    assert stages.round_augment(train_cfg, "fill_dagger4") == stages.round_augment(train_cfg, "fill_dagger3")
     for other in (stages.round_augment(train_cfg, "fill_dagger2"), stages.fill_augment(train_cfg)):
         assert not {"camera", "jpeg", "noise"} & set(other)
 

@@ -18,17 +18,18 @@ hierarchy_dagger:  # stage hierarchy_dagger: DAgger of the robot's own frames fo
   draws: [design, report]
   suites: [success]
 drawn_fill_round:  # stage drawn_fill_round: one more round of the fill network's aggregation, on drawn scenes (issue 38)
+  # It decided the product's round 4 (train.fill_dagger4) on the shipped method's second training seed
+  # (docs/fill_controller.md); it now asks whether a fifth round, on other drawn scenes, helps again.
   out_dir: data/drawn_fill_round
-  network: fill_dagger3  # the shipped method's fill network: the round trains it again from its weights
+  network: fill_dagger4  # the shipped method's fill network: the round trains it again from its weights
   rollouts:  # the shipped method's pours, each view labelled by the target's true fill (a scale on a rig)
-    # Design-draw scenes no design trial pours (those are the band's first evaluate.rule_ablation.scenes,
-    # 1000-1039): 1100-1179. The report draw is never poured. Milk and cylinders, where the design draw
-    # fails most, are a quarter and a third of any draw.
-    first: 1100
-    scenes: 80
+    # Design-draw scenes no design trial (1000-1039) and no product round (round 4: 1100-1179) pours.
+    # The report draw is never poured. Milk and cylinders, where the design draw fails most, are a
+    # quarter and a third of any draw.
+    scenes: {draw: design, first: 1180, count: 80}
     trials_per_scene: 2
     situations: [empty, initial]  # the i-th pour of a scene: an empty target, then one not empty at the start
-    seed_offset: 800  # world seeds seed + 100 id + 800 + i: no design, report or catalogue trial's
+    seed_offset: 900  # world seeds seed + 100 id + 900 + i: no design, report, catalogue trial's or round's
     keep_stride: 4  # as every round's
     keep_above: 0.8
   # Set before any trial ran, as every round's: two more epochs at the rounds' rate.

@@ -4,7 +4,7 @@
 # where the operators slowed down (retreat_fill, overshoot) comes from the label stage, not from here.
 name: ehil_fill_ends_pour
 algorithm: fill_paced_ehil  # ehil.policy.methods.FillPacedEhil
-fill_network: fill_dagger3  # models/fill_dagger3: the fill network after three rounds of data aggregation
+fill_network: fill_dagger4  # models/fill_dagger4: the fill network after four rounds of data aggregation, the last on drawn scenes
 rules:
   reckoned_stop: {frames: 25, band: [0.3, 0.9]}  # above 0.9 read, stop by the fill reckoned at the band's rate
   lead_stop: {lead_s: 0.28}  # stop when what is still to come at that rate reaches the demonstrators' final fill

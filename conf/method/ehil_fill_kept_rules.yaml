@@ -4,7 +4,7 @@
 # A candidate, not shipped: it is measured on the design draw, the report draw and the paper's suites first.
 name: ehil_fill_kept_rules
 algorithm: fill_paced_ehil  # ehil.policy.methods.FillPacedEhil
-fill_network: fill_dagger3
+fill_network: fill_dagger4
 rules:
   reckoned_stop: {frames: 25, band: [0.3, 0.9]}
   hold_back_f1: {margin: 0.0}

@@ -36,6 +36,7 @@ train:
     fill_dagger: 1
     fill_dagger2: 1
     fill_dagger3: 1
+    fill_dagger4: 1
   fill_dagger:
     rollouts:
       scenes: [18]
@@ -49,6 +50,10 @@ train:
       scenes: [18]
       trials_per_scene: 1
       situations: [ice]  # one rollout, in one of Table IV's situations
+  fill_dagger4:
+    rollouts:
+      scenes: {draw: design, first: 1001, count: 1}  # the smoke design trials pour scene 1000
+      trials_per_scene: 1
 deploy:
   tune:
     grid: [0.0, 0.2, 0.4]
@@ -101,7 +106,7 @@ laboratory:
       trials_per_scene: 1
     epochs: {phase: 1, state: 1}
   drawn_fill_round:
-    rollouts: {first: 1001, scenes: 1, trials_per_scene: 1}
+    rollouts: {scenes: {draw: design, first: 1002, count: 1}, trials_per_scene: 1}
     epochs: 1
     draws: [design]
     suites: []

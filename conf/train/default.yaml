@@ -29,6 +29,7 @@ epochs:
   fill_dagger: 2  # the fill network again after a round of aggregation (method ehil_fill_dagger), from fill's weights
   fill_dagger2: 2  # and after a second round (method ehil_fill_reckon_dagger2), from fill_dagger's, as many as round 1
   fill_dagger3: 2  # and after a third (method ehil_fill_lead_dagger3), from fill_dagger2's, as many again
+  fill_dagger4: 2  # and after a fourth, on drawn scenes (the shipped method), from fill_dagger3's, as many again
 bc_horizon_s: 0.4  # BC's target: the tilt this far ahead (the tilt now is visible; the next pose is the action)
 action_phases: [1, 2]  # F3 acts in pouring and slowing down (Algorithm 2); approach/leave use fixed velocities
 fill:  # stage train_fill: the fill network of method ehil_fill_stop (V / V_all from the target's view)
@@ -98,3 +99,26 @@ fill_dagger3:  # stages aggregate_fill3 and train_fill_dagger3: a third round (m
     # 20-90, half with noise of 0-12 grey levels (ehil.training.data.CameraPipeline).
     jpeg: {p: 0.5, quality: [20, 90]}
     noise: {p: 0.5, sigma: [0.0, 12.0]}
+fill_dagger4:  # stages aggregate_fill4 and train_fill_dagger4: a fourth round, on drawn scenes (issue 38; the shipped method's)
+  # The design draw's misses were the fill reading on containers and drinks no training scene has
+  # (milk 1/20, cylinders 21/44 on the laboratory's design trials). Here the shipped rules pour
+  # drawn scenes of the design draw that no design trial pours; the laboratory's drawn_fill_round
+  # decided it, on the design draw, before any report trial ran (docs/fill_controller.md).
+  init_from: fill_dagger3  # it starts as round 3's network ...
+  lr: 1.0e-4  # ... at the earlier rounds' rate, on the demonstrations and every round's frames
+  earlier_rollouts:
+    - ${train.fill_dagger.rollouts.out_dir}
+    - ${train.fill_dagger2.rollouts.out_dir}
+    - ${train.fill_dagger3.rollouts.out_dir}
+  rollouts:  # stage aggregate_fill4: the shipped rules on round 3's network, in drawn scenes
+    out_dir: data/fill_rollouts4
+    method: ehil_fill_ends_pour_dagger3
+    # Design-draw scenes 1100-1179: the design trials pour the band's first evaluate.rule_ablation.scenes
+    # (1000-1039), and the report draw is never poured (ehil.evaluation.aggregate.round_scenes).
+    scenes: {draw: design, first: 1100, count: 80}
+    trials_per_scene: 2
+    seed_offset: 800  # world seeds seed + 100 scene + 800 + i: no earlier round's (500-703), no suite's
+    keep_stride: 4
+    keep_above: 0.8
+    situations: [empty, initial]  # an empty target, then one not empty at the start
+  augment: ${train.fill_dagger3.augment}  # round 3's camera pose, JPEG and noise, as the laboratory's round trained

@@ -30,13 +30,15 @@ from ehil.evaluation import online
 from ehil.rollout.trial import Trial, mid_state_ml, run_trial, topped_up
 from ehil.sim.scenes import get_scene
 from ehil.vocabulary import crop_view, on_stride
+from ehil.vocabulary.scenes import draw_of, draws
 
 SUITE = "aggregate"
 
 
 # The rounds of aggregation: stage -> the fill network it aggregates for, whose config node
 # train.<network> says the rollouts (and, from the second round on, the earlier rounds' folders).
-ROUNDS = {"aggregate_fill": "fill_dagger", "aggregate_fill2": "fill_dagger2", "aggregate_fill3": "fill_dagger3"}
+ROUNDS = {"aggregate_fill": "fill_dagger", "aggregate_fill2": "fill_dagger2", "aggregate_fill3": "fill_dagger3",
+          "aggregate_fill4": "fill_dagger4"}
 
 
 # What a rollout pours into (``train.<network>.rollouts.situations``): an empty target, as the
@@ -61,6 +63,36 @@ def situated(trial: Trial, situation: str, n_states: int) -> Trial:
     k1 = int(rng.integers(2, 5))
     k2 = k1 + int(rng.integers(1, 3))
     return replace(trial, case=case, additions=(topped_up(situation, k1, k2, k),))
+
+
+def round_scenes(spec, decision_scenes: int, where: str) -> list[int]:
+    """A round's scene ids from ``spec`` (``train.<network>.rollouts.scenes``, named ``where`` in an
+    error): a list of scene ids, or drawn scenes ``{draw: design, first, count}``, the ids ``first``
+    .. ``first + count - 1`` of the design draw. A round never pours the report draw (it is run only
+    to report), nor the design trials' scenes (the design band's first ``decision_scenes``,
+    ``evaluate.rule_ablation.scenes``): a design is decided on scenes it did not train on."""
+    if hasattr(spec, "keys"):
+        if set(spec.keys()) != {"draw", "first", "count"} or str(spec["draw"]) != "design":
+            raise ValueError(f"{where}: {dict(spec)}; drawn scenes are {{draw: design, first: <id>, count: <n>}} "
+                             f"(the report draw is run only to report)")
+        first, n = int(spec["first"]), int(spec["count"])
+        band = draws()["design"]
+        if n < 1 or first not in band or first + n - 1 not in band:
+            raise ValueError(f"{where}: scenes {first}-{first + n - 1} leave the design draw's band "
+                             f"{band.start}-{band.stop - 1}")
+        ids = list(range(first, first + n))
+    else:
+        ids = [int(s) for s in spec]
+    band = draws()["design"]
+    decided = range(band.start, band.start + int(decision_scenes))
+    for s in ids:
+        if draw_of(s) == "report":
+            raise ValueError(f"{where}: scene {s} is the report draw's; it is run only to report")
+        if s in decided:
+            raise ValueError(f"{where}: scene {s} is a design trial's (the design draw's first {int(decision_scenes)}, "
+                             f"{decided.start}-{decided.stop - 1}: evaluate.rule_ablation.scenes); a round pours "
+                             f"scenes the design is not decided on")
+    return ids
 
 
 def plan_rollouts(scenes, trials_per_scene: int, seed: int, seed_offset: int, method: str,
@@ -164,7 +196,8 @@ def aggregate_round(cfg, models_dir, labels_dir, network: str = "fill_dagger",
         raise ValueError(f"train.{network}.rollouts.method: {method.name!r} reads views {sorted(views)}, expected one "
                          f"(the fill network's)")
     round_number = 1 + len(node.get("earlier_rollouts") or ())
-    trials = plan_rollouts(r.scenes, int(r.trials_per_scene), int(cfg.seed), int(r.seed_offset), method.name,
+    scenes = round_scenes(r.scenes, int(cfg.evaluate.rule_ablation.scenes), f"train.{network}.rollouts.scenes")
+    trials = plan_rollouts(scenes, int(r.trials_per_scene), int(cfg.seed), int(r.seed_offset), method.name,
                            round_number, list(r.get("situations") or ["empty"]), int(cfg.data.label.n_states))
     with online.exported_bundle(cfg, models_dir, labels_dir, (method,), demonstrators_required=True) as tmp:
         records, index = collect(tmp, trials, r.out_dir, views.pop(), int(r.keep_stride), float(r.keep_above),

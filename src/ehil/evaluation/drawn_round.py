@@ -1,9 +1,10 @@
-"""A round of the fill network's data aggregation on drawn scenes (issue 38, the laboratory's stage
-``drawn_fill_round``): does the fill network read the fill on containers and drinks nobody
-designed for once it has seen some?
+"""One more round of the fill network's data aggregation on drawn scenes (issue 38, the laboratory's
+stage ``drawn_fill_round``): does the fill network read the fill on containers and drinks nobody
+designed for better once it has seen more of them? It decided the product's round 4
+(``aggregate_fill4``, on round 3's network); it now asks the same of a round on top of round 4's.
 
-The shipped method pours into drawn scenes of the *design* draw that no design trial pours (the
-decision trials are the draw's first ``evaluate.rule_ablation.scenes``); each kept view is labelled
+The shipped method pours into drawn scenes of the *design* draw that no design trial and no product
+round pours (``ehil.evaluation.aggregate.round_scenes``); each kept view is labelled
 with the target's true fill, as a scale under the target labels it on a rig (a label, never the
 controller's input). The fill network the method ships trains again from its weights on the
 demonstrations, every earlier round's frames and these, with its round's own code and settings
@@ -17,29 +18,8 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from ehil.evaluation.aggregate import ROUNDS
+from ehil.evaluation.aggregate import ROUNDS, round_scenes
 from ehil.vocabulary import lambda_path, model_path
-from ehil.vocabulary.scenes import draws
-
-
-def round_scenes(node, decision_scenes: int) -> list[int]:
-    """The round's scene ids (``laboratory.drawn_fill_round.rollouts``: ``first`` .. ``first + scenes - 1``
-    of the design draw), refused where one lies outside the design draw's band or among the design
-    trials' scenes (the band's first ``decision_scenes``): the decision is made on scenes the round
-    never poured, and the report draw is never poured."""
-    r = node.rollouts
-    band = draws()["design"]
-    first, n = int(r.first), int(r.scenes)
-    ids = list(range(first, first + n))
-    if n < 1 or first not in band or ids[-1] not in band:
-        raise ValueError(f"laboratory.drawn_fill_round.rollouts: scenes {first}-{first + n - 1} leave the design "
-                         f"draw's band {band.start}-{band.stop - 1} (the report draw is run only to report)")
-    decided = range(band.start, band.start + int(decision_scenes))
-    if first < decided.stop:
-        raise ValueError(f"laboratory.drawn_fill_round.rollouts.first: {first}; the design trials pour scenes "
-                         f"{decided.start}-{decided.stop - 1} (evaluate.rule_ablation.scenes), so the round starts "
-                         f"at {decided.stop} or later")
-    return ids
 
 
 def round_config(cfg, node, method: str, lab_models, rollouts_dir, checkpoints_dir):
@@ -52,15 +32,24 @@ def round_config(cfg, node, method: str, lab_models, rollouts_dir, checkpoints_d
         raise ValueError(f"laboratory.drawn_fill_round.network: {network!r}; a round's network, one of "
                          f"{', '.join(ROUNDS.values())}")
     d, r = cfg.train[network], node.rollouts
+    where = "laboratory.drawn_fill_round.rollouts.scenes"
+    scenes = round_scenes(r.scenes, int(cfg.evaluate.rule_ablation.scenes), where)
+    for other in ROUNDS.values():  # scenes a product round poured are not new to the network
+        poured = set(round_scenes(cfg.train[other].rollouts.scenes, int(cfg.evaluate.rule_ablation.scenes),
+                                  f"train.{other}.rollouts.scenes")) & set(scenes)
+        if poured:
+            raise ValueError(f"{where}: scenes {min(poured)}-{max(poured)} are poured by the product's round "
+                             f"(train.{other}.rollouts.scenes); the round pours scenes no round has")
     folders = [str(f) for f in (*(d.get("earlier_rollouts") or ()), d.rollouts.out_dir)]
-    return OmegaConf.merge(cfg, {"train": {
+    rc = OmegaConf.merge(cfg, {"train": {
         "out_dir": str(lab_models), "checkpoints_dir": str(checkpoints_dir), "epochs": {network: int(node.epochs)},
         network: {"init_from": network, "lr": float(node.lr), "earlier_rollouts": folders, "rollouts": {
             "out_dir": str(rollouts_dir), "method": str(method),
-            "scenes": round_scenes(node, int(cfg.evaluate.rule_ablation.scenes)),
             "trials_per_scene": int(r.trials_per_scene), "seed_offset": int(r.seed_offset),
             "keep_stride": int(r.keep_stride), "keep_above": float(r.keep_above),
             "situations": [str(s) for s in r.situations]}}}})
+    OmegaConf.update(rc, f"train.{network}.rollouts.scenes", scenes, merge=False)  # ids, whatever the product's form
+    return rc
 
 
 def copy_networks(models_dir, lab_models, networks) -> None:

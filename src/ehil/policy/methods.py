@@ -434,6 +434,9 @@ FILL_NETWORKS = {
                      "train_fill_dagger2"),
     "fill_dagger3": ("train_state_target", "train_fill", "aggregate_fill", "train_fill_dagger", "aggregate_fill2",
                      "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3"),
+    "fill_dagger4": ("train_state_target", "train_fill", "aggregate_fill", "train_fill_dagger", "aggregate_fill2",
+                     "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3", "aggregate_fill4",
+                     "train_fill_dagger4"),
 }
 
 ALGORITHM = "fill_paced_ehil"  # a method config's ``algorithm`` that builds a FillPacedEhil

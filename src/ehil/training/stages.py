@@ -82,11 +82,13 @@ def run_key(cfg, stage: str, data_hash: str) -> str:
 
 
 # The trainings that read the target's view.
-VIEW_STAGES = ("train_state_target", "train_fill", "train_fill_dagger", "train_fill_dagger2", "train_fill_dagger3")
+VIEW_STAGES = ("train_state_target", "train_fill", "train_fill_dagger", "train_fill_dagger2", "train_fill_dagger3",
+               "train_fill_dagger4")
 # train.<key> -> the trainings that read it (the fill network's round of aggregation starts from it)
-OWN_SETTINGS = {"fill": ("train_fill", "train_fill_dagger", "train_fill_dagger2", "train_fill_dagger3"),
+OWN_SETTINGS = {"fill": ("train_fill", "train_fill_dagger", "train_fill_dagger2", "train_fill_dagger3",
+                         "train_fill_dagger4"),
                 "fill_dagger": ("train_fill_dagger",), "fill_dagger2": ("train_fill_dagger2",),
-                "fill_dagger3": ("train_fill_dagger3",)}
+                "fill_dagger3": ("train_fill_dagger3",), "fill_dagger4": ("train_fill_dagger4",)}
 
 
 # The laboratory's trainings -> their settings' block under ``laboratory`` (in their checkpoints' keys)
@@ -382,6 +384,17 @@ def train_fill_dagger3(cfg, data_hash: str = "", run_id: str | None = None, fast
 
 
 @seeded
+def train_fill_dagger4(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    """The fill network after a fourth round (the shipped method's, issue 38): round 3's network
+    trained on the demonstrations' frames and on all four rounds' frames, the fourth round's being
+    the states the shipped rules visited on round 3's network in drawn scenes of the design draw
+    (stage aggregate_fill4): containers, drinks and colours no training scene has. The earlier
+    rounds poured the training scenes alone; on the design draw the network read milk and
+    cylinders worst. It trains with round 3's augmentation (``train.fill_dagger4.augment``)."""
+    return _train_fill_round(cfg, "fill_dagger4", data_hash, run_id, fast_dev_run)
+
+
+@seeded
 def train_hierarchy_dagger(cfg, kind: str, init_dir, out_dir, folders, epochs: int, lr: float, data_hash: str = "",
                            run_id: str | None = None, fast_dev_run: bool = False):
     """F1 (``kind`` phase) or F2 (state) after a round of data aggregation of the robot's own frames
@@ -484,5 +497,6 @@ def train_act(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run:
 
 STAGES = {"train_phase": train_phase, "train_state": train_state, "train_action": train_action, "train_bc": train_bc,
           "train_state_target": train_state_target, "train_fill": train_fill, "train_fill_dagger": train_fill_dagger,
-          "train_fill_dagger2": train_fill_dagger2, "train_fill_dagger3": train_fill_dagger3, "train_act": train_act,
+          "train_fill_dagger2": train_fill_dagger2, "train_fill_dagger3": train_fill_dagger3,
+          "train_fill_dagger4": train_fill_dagger4, "train_act": train_act,
           "train_bc_long_horizon": train_bc_long_horizon}
