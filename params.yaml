@@ -359,7 +359,7 @@ method:
       - 0.3
       - 0.9
     lead_stop:
-      lead_s: 0.28
+      lead_s: 0.4
     stall_stop:
       frames: 12
       rise: 0.01

@@ -7,7 +7,11 @@ algorithm: fill_paced_ehil  # ehil.policy.methods.FillPacedEhil
 fill_network: fill_dagger4  # models/fill_dagger4: the fill network after four rounds of data aggregation, the last on drawn scenes
 rules:
   reckoned_stop: {frames: 25, band: [0.3, 0.9]}  # above 0.9 read, stop by the fill reckoned at the band's rate
-  lead_stop: {lead_s: 0.28}  # stop when what is still to come at that rate reaches the demonstrators' final fill
+  # Stop when what is still to come at that rate reaches the demonstrators' final fill. 0.4 s, not the
+  # demonstrators' 0.28: chosen on the design trials (rule_ablation's 160, seed 0), where 0.28, 0.4, 0.55
+  # and 0.7 poured 112, 120, 122 and 114; 0.4 is the one whose paired gain's interval lies above zero
+  # (+0.050 [+0.013, +0.088]); on the training scenes' design trials all three pour 62/64 (fill_controller.md).
+  lead_stop: {lead_s: 0.4}
   stall_stop: {frames: 12, rise: 0.01, above: 0.75, after: 0.05}  # stop when the reading near the brim stops rising
   hold_back_f1: {margin: 0.0}  # F1 may not slow down or leave before the fill is read at the stop
   state_from_fill: {}  # before the stop, s = 1 + floor(fill N)

@@ -1,5 +1,6 @@
-# Preset: the shipped method's rules (ehil_fill_ends_pour) on the fill network after three rounds of
-# data aggregation: what round 4 (stage aggregate_fill4) pours with, on drawn scenes (issue 38).
+# Preset: the shipped method's rules (ehil_fill_ends_pour) as round 4 poured with them (the lead stop's
+# lead_s at the demonstrators' 0.28 s; the shipped method's is 0.4 since) on the fill network after three
+# rounds of data aggregation: what round 4 (stage aggregate_fill4) pours with, on drawn scenes (issue 38).
 name: ehil_fill_ends_pour_dagger3
 algorithm: fill_paced_ehil  # ehil.policy.methods.FillPacedEhil
 fill_network: fill_dagger3
