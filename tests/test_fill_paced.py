@@ -360,11 +360,10 @@ def test_the_shipped_preset_differs_from_the_one_before_by_its_margin_alone():
     ends["rules"]["hold_back_f1"] = stream["rules"]["hold_back_f1"]
     assert {**ends, "name": stream["name"]} == stream
     # The same rules on round 4's network, but the lead stop's lead_s (chosen on the design trials after round 4)
-    shipped = get_method("ehil_fill_ends_pour").config()
+    shipped, poured = get_method("ehil_fill_ends_pour").config(), get_method("ehil_fill_ends_pour_dagger3").config()["rules"]
     assert shipped["fill_network"] == "fill_dagger4" and shipped["rules"]["lead_stop"] == {"lead_s": 0.4}
-    shipped["rules"]["lead_stop"] = ends["rules"]["lead_stop"]
-    assert ends["rules"]["lead_stop"] == {"lead_s": 0.28}
-    assert {**shipped["rules"], "hold_back_f1": {"margin": 0.0}} == get_method("ehil_fill_ends_pour_dagger3").config()["rules"]
+    assert poured["lead_stop"] == {"lead_s": 0.28}
+    assert {**shipped["rules"], "lead_stop": poured["lead_stop"]} == poured
     lead = get_method("ehil_fill_lead").config()["rules"]
     assert lead["lead_stop"] == {"lead_s": 0.28} and lead["stall_stop"]["above"] == 0.75
 
