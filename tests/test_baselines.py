@@ -247,7 +247,7 @@ def test_a_suite_the_baselines_do_not_know_is_refused_naming_the_setting(monkeyp
     monkeypatch.chdir(ROOT)  # the stage reads params.yaml
     main = runpy.run_path(str(ROOT / "pipelines" / "baselines.py"))["main"]
     with pytest.raises(ValueError, match=r"laboratory.baselines.runs.sucess: no such suite; one of success, "):
-        main(["laboratory.baselines.runs.sucess=[bc]"])
+        main(["+laboratory.baselines.runs.sucess=[bc]"])  # + adds a key, as in Hydra
 
 
 def test_the_headline_table_reads_a_suite_evaluate_online_did_not_run_from_the_laboratorys_baselines(tmp_path):

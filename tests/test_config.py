@@ -42,6 +42,33 @@ def test_load_params_applies_dotted_overrides(tmp_path):
     assert cfg.data.ingest.fps == 25
 
 
+def test_load_params_reads_overrides_as_hydra_does(tmp_path):
+    """`~key` deletes (a rule left out, as `dvc exp run -S '~key'` leaves it out), `+key` adds,
+    `++key` sets either way; what Hydra would refuse is refused, naming the override and the file."""
+    import pytest
+
+    p = tmp_path / "params.yaml"
+    p.write_text((ROOT / "params.yaml").read_text())
+    plain = load_params(p)
+    assert OmegaConf.to_container(plain) == yaml.safe_load(p.read_text())  # no override: the file, as it is
+    rule = next(iter(plain.method.rules))
+    cfg = load_params(p, [f"~method.rules.{rule}", "+laboratory.note=why", "++seed=3",
+                          "method.rules.lead_stop.lead_s=0.5"])
+    assert rule not in cfg.method.rules and len(cfg.method.rules) == len(plain.method.rules) - 1
+    assert cfg.laboratory.note == "why" and cfg.seed == 3 and cfg.method.rules.lead_stop.lead_s == 0.5
+    assert load_params(p, ["~seed=0"]).get("seed", "gone") == "gone"
+    refused = {"~method.rules.no_such_rule": "has no key method.rules.no_such_rule to delete",
+               "sead=1": r"has no key sead \(add one with \+sead=1\)",
+               "+seed=1": "seed is already in",
+               "~seed=5": "seed is 0 in .*not 5; nothing deleted",
+               "seed=1,2": "a sweep",
+               "seed=[1": "overrides of",
+               "method=ehil": "method is a mapping in .*a config group is chosen in conf/"}
+    for override, message in refused.items():
+        with pytest.raises(ValueError, match=message):
+            load_params(p, [override])
+
+
 def test_a_profile_chosen_once_survives_dvc_exp_run(tmp_path):
     """`python -m ehil.config --profile smoke`, then `dvc exp run -S seed=1` (DVC's own Hydra
     composition, in a scratch repo with the project's conf/): params.yaml is still smoke, and

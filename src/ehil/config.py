@@ -20,13 +20,56 @@ def repo_root(start: Path | None = None) -> Path:
 
 
 def load_params(path: str | Path = "params.yaml", overrides: list[str] | None = None) -> DictConfig:
-    """The parameters a stage runs with: ``params.yaml`` plus dotted ``key=value`` overrides."""
+    """The parameters a stage runs with: ``params.yaml`` plus overrides in Hydra's grammar, with
+    Hydra's meaning (what ``dvc exp run -S`` does to the composed file): ``key=value`` changes a key
+    that exists, ``+key=value`` adds one that does not, ``++key=value`` sets either way and
+    ``~key`` deletes one (``~key=value`` only where it holds that value)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no parameters file (run from the project root, or compose one from conf/)")
     cfg = OmegaConf.create(yaml.safe_load(path.read_text()))
     if overrides:
-        cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(overrides)))
+        apply_overrides(cfg, overrides, source=str(path))
+    return cfg
+
+
+_ABSENT = object()
+
+
+def apply_overrides(cfg: DictConfig, overrides: list[str], source: str = "the config") -> DictConfig:
+    """Apply Hydra overrides to ``cfg`` in place; a bad one is a ValueError naming it and ``source``.
+    Hydra's own parser reads them, so a value means here what it means to Hydra and DVC."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    try:
+        parsed = OverridesParser.create().parse_overrides(list(overrides))
+    except HydraException as e:
+        raise ValueError(f"overrides of {source}: {e}") from None
+    for o in parsed:
+        key, line = o.key_or_group, o.input_line
+        if o.is_sweep_override():
+            raise ValueError(f"{line}: a sweep; a stage runs one config (sweep with `dvc exp run --queue -S`)")
+        if o.package is not None:
+            raise ValueError(f"{line}: a package (@) names a config group's place; {source} has no groups")
+        held = OmegaConf.select(cfg, key, default=_ABSENT, throw_on_missing=False)
+        if o.is_delete():
+            if held is _ABSENT:
+                raise ValueError(f"{line}: {source} has no key {key} to delete")
+            if o.value() is not None and held != o.value():
+                raise ValueError(f"{line}: {key} is {held!r} in {source}, not {o.value()!r}; nothing deleted")
+            parent, _, leaf = key.rpartition(".")
+            (OmegaConf.select(cfg, parent) if parent else cfg).pop(leaf)
+        elif o.is_add() and held is not _ABSENT:
+            raise ValueError(f"{line}: {key} is already in {source} (change it with {key}=..., or ++{key}=...)")
+        elif not (o.is_add() or o.is_force_add()) and held is _ABSENT:
+            raise ValueError(f"{line}: {source} has no key {key} (add one with +{line})")
+        elif isinstance(held, DictConfig) and not isinstance(o.value(), dict) and not o.is_force_add():
+            raise ValueError(f"{line}: {key} is a mapping in {source}, and this would replace it with "
+                             f"{o.value()!r}; a config group is chosen in conf/ (`dvc exp run -S {line}`, or "
+                             f"`python -m ehil.config {line}` to write params.yaml)")
+        else:
+            OmegaConf.update(cfg, key, o.value(), merge=True, force_add=True)
     return cfg
 
 
