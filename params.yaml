@@ -360,11 +360,6 @@ method:
       - 0.9
     lead_stop:
       lead_s: 0.4
-    stall_stop:
-      frames: 12
-      rise: 0.01
-      above: 0.75
-      after: 0.05
     hold_back_f1:
       margin: 0.0
     state_from_fill: {}

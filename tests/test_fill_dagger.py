@@ -56,11 +56,12 @@ def test_the_config_names_each_round_after_the_one_before(smoke_cfg):
         assert get_method(r2.rollouts.method).networks[-1] == "fill_dagger"  # round 2 pours on round 1's network
         assert get_method(r3.rollouts.method).networks[-1] == "fill_dagger2"  # round 3 on round 2's
         assert r4.init_from == "fill_dagger3" and get_method(r4.rollouts.method).networks[-1] == "fill_dagger3"
-        # Round 4 pours the shipped rules on round 3's network, with the lead stop's lead as it was then
-        # (0.28 s; the shipped 0.4 s was chosen after round 4, on the design trials)
+        # Round 4 pours the shipped rules on round 3's network, as they were then: the lead stop's lead 0.28 s
+        # and the stall stop (the shipped 0.4 s and the stall stop's removal were chosen after round 4, on the
+        # design trials)
         shipped, poured = get_method("ehil_fill_ends_pour").config()["rules"], get_method(r4.rollouts.method).config()["rules"]
         assert poured["lead_stop"] == {"lead_s": 0.28} and shipped["lead_stop"] == {"lead_s": 0.4}
-        assert {**poured, "lead_stop": shipped["lead_stop"]} == shipped
+        assert {k: v for k, v in {**poured, "lead_stop": shipped["lead_stop"]}.items() if k != "stall_stop"} == shipped
         shipped = get_method("ehil_fill_ends_pour")
         assert shipped.fill_network == "fill_dagger4"
         for before, after in ((r1, r2), (r2, r3), (r3, r4)):

@@ -331,8 +331,8 @@ PRESETS = {
     "ehil_fill_tilt_back": ("fill_dagger3", ("reckoned_stop", "lead_stop", "stall_stop", *PAPERS, "tilt_back")),
     "ehil_fill_stream_tilt": ("fill_dagger3", ORDER),
     "ehil_fill_ends_pour_dagger3": ("fill_dagger3", ORDER),
-    "ehil_fill_ends_pour": ("fill_dagger4", ORDER),
-    "ehil_fill_kept_rules": ("fill_dagger4", ("reckoned_stop", "hold_back_f1", "state_from_fill", "fill_stop",
+    "ehil_fill_ends_pour": ("fill_dagger4", tuple(r for r in ORDER if r != "stall_stop")),
+    "ehil_fill_kept_rules": ("fill_dagger4", ("reckoned_stop", "lead_stop", "hold_back_f1", "state_from_fill",
                                               "slowing_onset")),
 }
 
@@ -351,7 +351,7 @@ def test_each_preset_composes_to_the_rules_it_says(name):
     assert method.training_stages[-1] == f"train_{network}"
 
 
-def test_the_shipped_preset_differs_from_the_one_before_by_its_margin_alone():
+def test_the_shipped_preset_differs_from_the_ones_before_by_the_settings_chosen_since():
     from ehil.policy.methods import get_method
 
     # The shipped rules on round 3's network (what round 4 pours with) against the preset before them.
@@ -359,11 +359,12 @@ def test_the_shipped_preset_differs_from_the_one_before_by_its_margin_alone():
     assert ends["rules"]["hold_back_f1"] == {"margin": 0.0} and stream["rules"]["hold_back_f1"] == {"margin": 0.05}
     ends["rules"]["hold_back_f1"] = stream["rules"]["hold_back_f1"]
     assert {**ends, "name": stream["name"]} == stream
-    # The same rules on round 4's network, but the lead stop's lead_s (chosen on the design trials after round 4)
+    # The same rules on round 4's network, but the lead stop's lead_s and no stall stop (both chosen on the
+    # design trials after round 4)
     shipped, poured = get_method("ehil_fill_ends_pour").config(), get_method("ehil_fill_ends_pour_dagger3").config()["rules"]
     assert shipped["fill_network"] == "fill_dagger4" and shipped["rules"]["lead_stop"] == {"lead_s": 0.4}
-    assert poured["lead_stop"] == {"lead_s": 0.28}
-    assert {**shipped["rules"], "lead_stop": poured["lead_stop"]} == poured
+    assert poured["lead_stop"] == {"lead_s": 0.28} and "stall_stop" not in shipped["rules"]
+    assert {**shipped["rules"], "lead_stop": poured["lead_stop"], "stall_stop": poured["stall_stop"]} == poured
     lead = get_method("ehil_fill_lead").config()["rules"]
     assert lead["lead_stop"] == {"lead_s": 0.28} and lead["stall_stop"]["above"] == 0.75
 
@@ -376,7 +377,7 @@ def test_a_hydra_override_changes_one_setting_and_the_order_stays():
     method = configure(cfg)  # as a stage configures it from params.yaml
     try:
         assert cfg.method.name == "ehil_fill_ends_pour"  # the default method is the shipped one
-        assert [r.name for r in method.rules] == list(ORDER[:-1]) and method.rules[1].lead_s == 0.3
+        assert [r.name for r in method.rules] == [r for r in ORDER[:-1] if r != "stall_stop"] and method.rules[1].lead_s == 0.3
         assert get_method("ehil_fill_ends_pour") is method  # the name means the configured one in this process
         assert method.params()["method.rules.lead_stop.lead_s"] == 0.3
     finally:

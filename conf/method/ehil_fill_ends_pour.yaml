@@ -12,7 +12,8 @@ rules:
   # and 0.7 poured 112, 120, 122 and 114; 0.4 is the one whose paired gain's interval lies above zero
   # (+0.050 [+0.013, +0.088]); on the training scenes' design trials all three pour 62/64 (fill_controller.md).
   lead_stop: {lead_s: 0.4}
-  stall_stop: {frames: 12, rise: 0.01, above: 0.75, after: 0.05}  # stop when the reading near the brim stops rising
+  # No stall_stop (stop when the reading near the brim stops rising): on round 4's network it cost success on
+  # the design trials, 131/160 without it against 120/160 (+0.069 [+0.031, +0.113]; rule_ablation, fill_controller.md).
   hold_back_f1: {margin: 0.0}  # F1 may not slow down or leave before the fill is read at the stop
   state_from_fill: {}  # before the stop, s = 1 + floor(fill N)
   thin_stream: {frames: 12, rise: 0.040, below: 0.787, band: [0.3, 0.9]}  # a stream thinner than any demonstration's: tilt on
