@@ -21,7 +21,8 @@ POURING = ([0.0, 1.0, 0.0, 0.0], [0.0, 1.0] + [0.0] * N)
 
 
 
-ORDER = tuple(RULES)  # the order the shipped method runs them in
+ORDER = tuple(RULES)  # every rule, in the order a preset runs them
+SHIPPED = tuple(r for r in ORDER if r != "stall_stop")  # the shipped method's (conf/method/ehil_fill_ends_pour.yaml)
 
 
 def controller(rules: dict, lim=None, lam: float = 0.2) -> FillPacedController:
@@ -331,7 +332,7 @@ PRESETS = {
     "ehil_fill_tilt_back": ("fill_dagger3", ("reckoned_stop", "lead_stop", "stall_stop", *PAPERS, "tilt_back")),
     "ehil_fill_stream_tilt": ("fill_dagger3", ORDER),
     "ehil_fill_ends_pour_dagger3": ("fill_dagger3", ORDER),
-    "ehil_fill_ends_pour": ("fill_dagger4", tuple(r for r in ORDER if r != "stall_stop")),
+    "ehil_fill_ends_pour": ("fill_dagger4", SHIPPED),
     "ehil_fill_kept_rules": ("fill_dagger4", ("reckoned_stop", "lead_stop", "hold_back_f1", "state_from_fill",
                                               "slowing_onset")),
 }
@@ -377,7 +378,7 @@ def test_a_hydra_override_changes_one_setting_and_the_order_stays():
     method = configure(cfg)  # as a stage configures it from params.yaml
     try:
         assert cfg.method.name == "ehil_fill_ends_pour"  # the default method is the shipped one
-        assert [r.name for r in method.rules] == [r for r in ORDER[:-1] if r != "stall_stop"] and method.rules[1].lead_s == 0.3
+        assert [r.name for r in method.rules] == list(SHIPPED[:-1]) and method.rules[1].lead_s == 0.3
         assert get_method("ehil_fill_ends_pour") is method  # the name means the configured one in this process
         assert method.params()["method.rules.lead_stop.lead_s"] == 0.3
     finally:
