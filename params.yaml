@@ -627,10 +627,7 @@ laboratory:
     lr: 0.0001
     draws:
     - design
-    - report
-    suites:
-    - success
-    - adaptability
+    suites: []
   act:
     network:
       chunk: 40

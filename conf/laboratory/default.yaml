@@ -35,11 +35,14 @@ drawn_fill_round:  # stage drawn_fill_round: one more round of the fill network'
   # Set before any trial ran, as every round's: two more epochs at the rounds' rate.
   epochs: 2
   lr: 1.0e-4
-  # Where the two networks are compared, on the same trials: the design draw (rule_ablation's trials,
+  # Where the two networks are compared, on the same trials: the design draw (rule_ablation's trials),
   # where the decision is made: the round is worth a product stage where its paired gain's interval
-  # there lies above zero), the report draw and the paper's suites (where it is reported).
-  draws: [design, report]
-  suites: [success, adaptability]
+  # there lies above zero. Only there: a round that passes is reported by the product's own
+  # evaluate_online (the report draw and the paper's suites, paired with the run before), so the
+  # report's trials are not run twice; `draws: [design, report]`, `suites: [success, adaptability]`
+  # report them here too (about 13 minutes more on 2 cores).
+  draws: [design]
+  suites: []
 act:  # stage train_act: the ACT-style baseline (issue 36; method act, ehil.models.networks.ActNet)
   # Trained as BC is (train: its frames, augmentation, optimiser, batch), with ACT's own loss.
   # chunk, lead: chosen on design trials (the success scenes at evaluate.seed=60000, 10 pours each: no
