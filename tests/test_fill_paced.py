@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from conftest import ROOT
 
 from ehil.policy.controller import FillPacedController
-from ehil.policy.rules import RULES, build_rules
+from ehil.policy.rules import NEEDS, RULES, build_rules
 
 N = 8
 LEAVING_FULL = ([0.05, 0.0, 0.05, 0.9], [0.0] * (N + 1) + [1.0])  # what F1 and F2 say of a target not empty at the start
@@ -22,7 +22,8 @@ POURING = ([0.0, 1.0, 0.0, 0.0], [0.0, 1.0] + [0.0] * N)
 
 
 ORDER = tuple(RULES)  # every rule, in the order a preset runs them
-SHIPPED = tuple(r for r in ORDER if r != "stall_stop")  # the shipped method's (conf/method/ehil_fill_ends_pour.yaml)
+BEFORE_FAST = tuple(r for r in ORDER if r != "fast_stream")  # every rule there was before fast_stream
+SHIPPED = tuple(r for r in BEFORE_FAST if r != "stall_stop")  # the shipped method's (conf/method/ehil_fill_ends_pour.yaml)
 
 
 def controller(rules: dict, lim=None, lam: float = 0.2) -> FillPacedController:
@@ -225,6 +226,34 @@ def test_the_lead_stop_needs_the_bands_line():
     assert d.phase == 1 and not any(r.startswith("lead") for r in d.rules)
 
 
+def test_a_faster_stream_than_the_cap_near_the_brim_tilts_on_as_slowly_as_any_demonstrator():
+    """Where the reading is at least ``above`` and rises faster than ``rate`` of the capacity a
+    second (the band's rate), F3's omega' is M(.)'s lower bound for the fill's state: what still
+    arrives after the stop grows with the stream, and the target's window does not."""
+    def run(readings, fast=True):
+        rules = {"reckoned_stop": {"frames": 4, "band": [0.3, 0.9]}, "state_from_fill": {},
+                 **({"fast_stream": {"rate": 0.08, "above": 0.6}} if fast else {})}
+        c = controller(rules)
+        c.reset(theta0=0.6)
+        return [c.decide(*POURING, 0.05, f) for f in readings]
+    rising = [0.5 + 0.01 * i for i in range(16)]  # 0.25 of the capacity a second at 25 Hz
+    capped, free = run(rising), run(rising, fast=False)
+    lim = limits()
+    for d, f in zip(capped, rising):
+        fired = [r for r in d.rules if r.startswith("fast stream")]
+        assert bool(fired) == (f >= 0.6 - 1e-9)  # from `above` on (the band's 4 readings are there by then)
+        assert d.omega_model == pytest.approx(0.05)  # the trace keeps what F3 said
+        if fired:
+            s = 1 + math.floor(f * N)
+            assert d.omega == pytest.approx(lim.omega_range(s)[0])  # the fill state's slowest pouring tilt
+            assert fired[0] == (f"fast stream: the fill rises 0.250 > 0.08 of the capacity a second at {f:.3f} read: "
+                                f"omega' = M(.)'s lower bound {lim.omega_range(s)[0]:.4f} of s = {s}")
+    assert all(a.omega == pytest.approx(b.omega) for a, b, f in zip(capped, free, rising) if f < 0.6 - 1e-9)
+    assert sum(d.omega for d in capped) < sum(d.omega for d in free)  # it tilts on more slowly
+    slow = run([0.6 + 0.001 * i for i in range(16)])  # 0.025 of the capacity a second: a demonstrated stream
+    assert not any(r.startswith("fast stream") for d in slow for r in d.rules)
+
+
 @pytest.mark.parametrize("rules, match", [
     ({"hold_back_f1": {"margin": -0.1}}, "rule hold_back_f1: margin = -0.1"), ({"hold_back_f1": {"margin": 1.0}}, "margin"),
     ({"stall_stop": {"frames": -1}}, "rule stall_stop: frames = -1"), ({"stall_stop": {"rise": 0.0}}, "rise"),
@@ -236,6 +265,9 @@ def test_the_lead_stop_needs_the_bands_line():
     ({"slowing_onset": {"frames": 0}}, "frames"), ({"slowing_onset": {"omega": 0.05}}, "omega"),
     ({"thin_stream": {"frames": -2}}, "frames"), ({"thin_stream": {"rise": 0.0}}, "rise"),
     ({"thin_stream": {"below": 0.0}}, "below"), ({"fill_stop": {"frames": 0}}, "fill_stop: frames = 0"),
+    ({"reckoned_stop": {}, "fast_stream": {"rate": 0.0}}, "rule fast_stream: rate = 0.0"),
+    ({"reckoned_stop": {}, "fast_stream": {"above": 1.0}}, "rule fast_stream: above = 1.0"),
+    ({"fast_stream": {}}, "fast_stream needs rules.reckoned_stop before it"),
     ({"fill_stop": {"frame": 2}}, r"rules.fill_stop: unknown settings \['frame'\]"),
     ({"glare_stop": {}}, "rules.glare_stop: no such rule")])
 def test_impossible_settings_are_refused_naming_the_rule_and_field(rules, match):
@@ -247,7 +279,7 @@ def test_impossible_settings_are_refused_naming_the_rule_and_field(rules, match)
 def test_each_rule_has_a_docstring_and_its_settings_round_trip(name):
     rule = RULES[name]()  # its defaults are valid
     assert rule.__doc__ and len(rule.__doc__.split(".")[0]) > 20  # says what it does, first
-    needs = {"reckoned_stop": {}} if name == "lead_stop" else {}  # the one rule that needs another before it
+    needs = {NEEDS[name][0]: {}} if name in NEEDS else {}  # a rule that needs another before it
     assert build_rules({**needs, name: rule.settings()})[-1] == rule
 
 
@@ -330,9 +362,10 @@ PRESETS = {
     "ehil_fill_lead": ("fill_dagger2", ("reckoned_stop", "lead_stop", "stall_stop", *PAPERS)),
     "ehil_fill_lead_dagger3": ("fill_dagger3", ("reckoned_stop", "lead_stop", "stall_stop", *PAPERS)),
     "ehil_fill_tilt_back": ("fill_dagger3", ("reckoned_stop", "lead_stop", "stall_stop", *PAPERS, "tilt_back")),
-    "ehil_fill_stream_tilt": ("fill_dagger3", ORDER),
-    "ehil_fill_ends_pour_dagger3": ("fill_dagger3", ORDER),
+    "ehil_fill_stream_tilt": ("fill_dagger3", BEFORE_FAST),
+    "ehil_fill_ends_pour_dagger3": ("fill_dagger3", BEFORE_FAST),
     "ehil_fill_ends_pour": ("fill_dagger4", SHIPPED),
+    "ehil_fill_fast_stream": ("fill_dagger4", tuple(r for r in ORDER if r != "stall_stop")),
     "ehil_fill_kept_rules": ("fill_dagger4", ("reckoned_stop", "lead_stop", "hold_back_f1", "state_from_fill",
                                               "slowing_onset")),
 }
@@ -361,11 +394,14 @@ def test_the_shipped_preset_differs_from_the_ones_before_by_the_settings_chosen_
     ends["rules"]["hold_back_f1"] = stream["rules"]["hold_back_f1"]
     assert {**ends, "name": stream["name"]} == stream
     # The same rules on round 4's network, but the lead stop's lead_s and no stall stop (both chosen on the
-    # design trials after round 4)
+    # design trials after round 4); the fast stream's candidate is the shipped method and that rule
     shipped, poured = get_method("ehil_fill_ends_pour").config(), get_method("ehil_fill_ends_pour_dagger3").config()["rules"]
     assert shipped["fill_network"] == "fill_dagger4" and shipped["rules"]["lead_stop"] == {"lead_s": 0.4}
     assert poured["lead_stop"] == {"lead_s": 0.28} and "stall_stop" not in shipped["rules"]
     assert {**shipped["rules"], "lead_stop": poured["lead_stop"], "stall_stop": poured["stall_stop"]} == poured
+    fast = get_method("ehil_fill_fast_stream").config()
+    assert fast["rules"]["fast_stream"] == {"rate": 0.08, "above": 0.6} and fast["fill_network"] == shipped["fill_network"]
+    assert {k: v for k, v in fast["rules"].items() if k != "fast_stream"} == shipped["rules"]
     lead = get_method("ehil_fill_lead").config()["rules"]
     assert lead["lead_stop"] == {"lead_s": 0.28} and lead["stall_stop"]["above"] == 0.75
 

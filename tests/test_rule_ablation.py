@@ -28,6 +28,9 @@ def test_each_rule_is_left_out_once_and_a_rule_that_needs_it_goes_with_it():
         kept = {r.name: r for r in variant.rules}
         assert all(kept[r.name] == r for r in shipped.rules if r.name in kept)  # the others' settings as shipped
     assert variants["reckoned_stop"][1] == ("reckoned_stop", "lead_stop")  # lead_stop needs its rate
+    fast = leave_one_out("ehil_fill_fast_stream")  # the candidate: fast_stream needs the band's rate too
+    assert fast["reckoned_stop"][1] == ("reckoned_stop", "lead_stop", "fast_stream") and fast["fast_stream"][1] == (
+        "fast_stream",)
     assert variants["lead_stop"][1] == ("lead_stop",)
 
 

@@ -19,7 +19,8 @@ hierarchy_dagger:  # stage hierarchy_dagger: DAgger of the robot's own frames fo
   suites: [success]
 drawn_fill_round:  # stage drawn_fill_round: one more round of the fill network's aggregation, on drawn scenes (issue 38)
   # It decided the product's round 4 (train.fill_dagger4) on the shipped method's second training seed
-  # (docs/fill_controller.md); it now asks whether a fifth round, on other drawn scenes, helps again.
+  # (docs/fill_controller.md). Run again on round 4's network (seed 0), a fifth round on other drawn
+  # scenes did not pass its rule: 131 -> 127 of 160 design trials, -0.025 [-0.069, +0.019].
   out_dir: data/drawn_fill_round
   network: fill_dagger4  # the shipped method's fill network: the round trains it again from its weights
   rollouts:  # the shipped method's pours, each view labelled by the target's true fill (a scale on a rig)

@@ -285,6 +285,40 @@ class ThinStream(Rule):
 
 
 @dataclass(frozen=True)
+class FastStream(Rule):
+    """While pouring with the reading at least ``above``, a fill rising faster than ``rate`` (a
+    fraction of the capacity a second, at the band's rate: reckoned_stop's) sets F3's omega' to
+    M(.)'s lower bound for the fill's state: the cup tilts on as slowly as any demonstrator poured,
+    and the stream thins as the source drains. What still arrives after the stop grows faster than
+    the stream (rule_ablation's design trials: as rate^1.2 to 1.4), and the target's window does
+    not; on those trials the pours that reached the stop filling at most 0.11 of the capacity a
+    second overflowed 1 time in 64, the faster ones 22 times in 96. ``rate``: 0.08 and 0.10 were
+    tried there, 0.08 poured most (docs/fill_controller.md); ``above``: from where the band has its
+    25 readings. The mirror of thin_stream."""
+
+    name: ClassVar[str] = "fast_stream"
+    rate: float = 0.08
+    above: float = 0.6
+
+    def __post_init__(self):
+        if not 0.0 < float(self.rate) <= 5.0:
+            raise ValueError(f"rule {self.name}: rate = {self.rate} must be a fill rate in (0, 5] of the capacity a second")
+        object.__setattr__(self, "rate", float(self.rate))
+        object.__setattr__(self, "above", _fraction(self.name, "above", self.above))
+
+    def apply(self, step, pour):
+        if not step.pouring_read or step.rate is None or step.fill < self.above:
+            return
+        per_s = step.rate / step.dt
+        if per_s <= self.rate:
+            return
+        s = fill_state(step.fill, step.n)
+        step.omega_model = step.limits.omega_range(s)[0]
+        step.rules.append(f"fast stream: the fill rises {per_s:.3f} > {self.rate:g} of the capacity a second at "
+                          f"{step.fill:.3f} read: omega' = M(.)'s lower bound {step.omega_model:.4f} of s = {s}")
+
+
+@dataclass(frozen=True)
 class FillStop(Rule):
     """While pouring, the target read at least as full as the stop on ``frames`` consecutive frames
     moves the phase to slowing down (s = N, omega = M(F3, N), as when F1 says so). The stop is the
@@ -344,12 +378,13 @@ class TiltBack(Rule):
 
 
 RULES: dict[str, type[Rule]] = {r.name: r for r in (ReckonedStop, LeadStop, StallStop, HoldBackF1, StateFromFill,
-                                                    ThinStream, FillStop, SlowingOnset, TiltBack)}
+                                                    ThinStream, FastStream, FillStop, SlowingOnset, TiltBack)}
 
 
 # A rule -> the rule that must run before it, and why: build_rules refuses a list without it, and a
 # rule left out takes those that need it along (ehil.evaluation.rule_ablation).
-NEEDS: dict[str, tuple[str, str]] = {"lead_stop": ("reckoned_stop", "the band's rate")}
+NEEDS: dict[str, tuple[str, str]] = {"lead_stop": ("reckoned_stop", "the band's rate"),
+                                     "fast_stream": ("reckoned_stop", "the band's rate")}
 
 
 def build_rules(config) -> tuple[Rule, ...]:
