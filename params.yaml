@@ -608,6 +608,18 @@ laboratory:
     - report
     suites:
     - success
+  design_screen:
+    out_dir: data/design_screen
+    method: ehil_fill_ends_pour
+    candidates:
+    - ehil_fill_fast_stream
+    beside:
+    - ehil
+    draws:
+    - design
+    - design_tables
+    scenes: 40
+    trials_per_scene: 4
   drawn_fill_round:
     out_dir: data/drawn_fill_round
     network: fill_dagger4

@@ -225,6 +225,66 @@ stages:
       - metrics/rule_ablation.json:
           cache: false
 
+  design_screen:  # candidates on both design draws (the wide one and the one within Tables I and II), paired with the shipped method
+    wdir: ..
+    cmd: python pipelines/design_screen.py
+    deps:
+      - pipelines/design_screen.py
+      - src/ehil/__init__.py
+      - src/ehil/cpu_dispatch.py
+      - src/ehil/parallel.py
+      - src/ehil/quiet.py
+      - src/ehil/config.py
+      - src/ehil/tracking.py
+      - src/ehil/vocabulary
+      - src/ehil/plotting.py
+      - src/ehil/data/__init__.py
+      - src/ehil/data/ingest.py
+      - src/ehil/data/label.py
+      - src/ehil/models
+      - src/ehil/policy
+      - src/ehil/deploy/__init__.py
+      - src/ehil/deploy/bundle.py
+      - src/ehil/deploy/export.py
+      - src/ehil/deploy/runtime.py
+      - src/ehil/rollout
+      - src/ehil/sim/__init__.py
+      - src/ehil/sim/geometry.py
+      - src/ehil/sim/record.py
+      - src/ehil/sim/render.py
+      - src/ehil/sim/scenes.py
+      - src/ehil/sim/teleop.py
+      - src/ehil/sim/world.py
+      - src/ehil/evaluation/__init__.py
+      - src/ehil/evaluation/online.py
+      - src/ehil/evaluation/lambda_tuning.py
+      - src/ehil/evaluation/rule_ablation.py
+      - src/ehil/evaluation/design_screen.py
+      - conf/method  # the shipped preset and the candidates' (laboratory.design_screen)
+      - ${data.label.out_dir}
+      - ${train.out_dir}/phase
+      - ${train.out_dir}/state
+      - ${train.out_dir}/action
+      - ${train.out_dir}/fill_dagger4  # the shipped preset's and the candidates' fill network
+      - ${train.out_dir}/lambda.json
+    params:
+      - method
+      - world
+      - deploy.alpha_quantile
+      - evaluate
+      - laboratory.design_screen
+      - data.ingest.resolution
+      - data.ingest.fps
+      - data.label.n_states
+    outs:
+      - breakdowns/design_screen.json:  # the whole document; metrics/design_screen.json holds its headline
+          cache: false
+      - ${laboratory.design_screen.out_dir}
+      - plots/design_screen.png
+      - plots/design_screen.csv  # the table: a row per draw and method, its rate, interval, gain and verdict
+      - metrics/design_screen.json:
+          cache: false
+
   hierarchy_dagger:  # the paper's remedy: DAgger of the robot's own frames for F1/F2, the paper's EHIL with no rule
     wdir: ..
     cmd: python pipelines/hierarchy_dagger.py
@@ -553,5 +613,6 @@ plots:
   - ../plots/diagnose_ladder.png
   - ../plots/ablation_success.png
   - ../plots/rule_ablation.png
+  - ../plots/design_screen.png
   - ../plots/hierarchy_dagger.png
   - ../plots/baselines_success.png

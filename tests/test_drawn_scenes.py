@@ -12,7 +12,7 @@ from ehil.sim.record import plan_demonstrations, run_teleop
 from ehil.sim.render import CONTAINER_COLORS, bgr
 from ehil.sim.scenes import draw_scene, get_scene
 from ehil.sim.world import PouringWorld
-from ehil.vocabulary.scenes import catalogue, draw_of, draws, ranges
+from ehil.vocabulary.scenes import catalogue, catalogue_ranges, draw_of, draws, ranges, within_catalogue
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
@@ -40,6 +40,37 @@ def test_a_drawn_scene_is_its_id_and_lies_in_the_stated_ranges():
     assert min(caps) < min(table) and max(caps) > max(table)
 
 
+def test_a_scene_drawn_within_the_tables_is_made_of_what_the_catalogue_has():
+    """design_tables: each dimension within the catalogue's range for its shape, a colour and a
+    (drink, drink colour) the catalogue names, the source drawn per trial as a catalogue scene's."""
+    entries = list(catalogue().values())
+    r = catalogue_ranges()
+    assert r["dims_cm"]["bowl"]["rim_radius"] == [4.3, 4.7] and r["dims_cm"]["cylinder"]["height"] == [5.49, 6.26]
+    scenes = [draw_scene(i) for i in draws()["design_tables"][:300]]
+    assert draw_scene.__wrapped__(3000) == scenes[0]
+    pairs = {(e["drink"], e["drink_color"]) for e in entries}
+    assert {(s.drink, s.drink_color) for s in scenes} == pairs and {s.color for s in scenes} == {e["color"] for e in entries}
+    assert {s.shape for s in scenes} == {"bowl", "cone", "cylinder"}
+    for s in scenes:
+        assert s.split == "design_tables" and s.source_ratio is None
+        for k, (lo, hi) in r["dims_cm"][s.shape].items():
+            assert lo <= s.dims_cm[k] <= hi, (s.id, k)
+        assert s.size == {"bowl": "small", "cone": "medium", "cylinder": "big"}[s.shape]  # as in the tables
+    w = PouringWorld(resolution=(160, 120))
+    w.reset(3001, seed=3)  # the world draws the source as for a catalogue scene: 1.5-1.8 of the capacity
+    cap, cup = w.target.capacity, 0.92 * w.cup.capacity
+    assert min(1.5 * cap, cup) - 1e-9 <= w.source <= min(1.8 * cap, cup) + 1e-9
+
+
+def test_a_draw_within_something_other_than_the_catalogue_is_refused(monkeypatch):
+    from ehil.vocabulary import scenes as vocabulary
+
+    doc = {**vocabulary._document(), "draws": {"design": {"first": 1000, "last": 1999, "within": "kitchen"}}}
+    monkeypatch.setattr(vocabulary, "_document", lambda: doc)
+    with pytest.raises(ValueError, match="scenes.yaml: draws.design.within: 'kitchen'; the one choice is catalogue"):
+        within_catalogue("design")
+
+
 def test_an_id_in_no_draw_is_refused_naming_the_bands():
     with pytest.raises(KeyError, match=r"unknown scene 500: .*design 1000-1999, report 2000-2999"):
         get_scene(500)
@@ -63,9 +94,12 @@ def test_design_and_report_trials_never_share_a_scene_or_a_seed():
     report = [t for t in plan_trials(ev, n, methods=methods) if t.suite == "drawn"]
     assert len({(t.scene, t.seed) for t in report}) == 40 * 4 and {t.case for t in report} == {"report"}
     assert len(report) == 40 * 4 * len(methods)
-    ev_design, _ = _evaluate(draw="design", scenes=len(draws()["design"]), trials_per_scene=100)
-    design = [t for t in plan_trials(ev_design, n, methods=methods) if t.suite == "drawn"]
-    assert {t.case for t in design} == {"design"}
+    design = []
+    for draw in ("design", "design_tables"):  # every design draw, each against the report's
+        ev_design, _ = _evaluate(draw=draw, scenes=len(draws()[draw]), trials_per_scene=100)
+        design += [t for t in plan_trials(ev_design, n, methods=methods) if t.suite == "drawn"]
+    assert {t.case for t in design} == {"design", "design_tables"}
+    assert len({t.seed for t in design}) == len({(t.scene, t.seed) for t in design})  # nor with each other
     assert not {t.scene for t in design} & {t.scene for t in report}
     assert not {t.seed for t in design} & {t.seed for t in report}
     catalogue_trials = [t for t in plan_trials(ev, n, methods=methods) if t.suite != "drawn"]
@@ -119,7 +153,7 @@ def test_a_recording_of_a_drawn_scene_is_ingested_like_a_listed_one(tmp_path):
     from ehil.vocabulary import episode_format as fmt
     from ehil.vocabulary.scenes import id_ranges, scene_ids
 
-    assert id_ranges(scene_ids()) == "1-34, 1000-2999" and id_ranges([3, 1, 2, 7]) == "1-3, 7"
+    assert id_ranges(scene_ids()) == "1-34, 1000-3999" and id_ranges([3, 1, 2, 7]) == "1-3, 7"
     spec = DemoSpec("drawn_demo", 1002, 5, "operator0", 11)
     record_demonstration(spec, tmp_path / "episodes", (160, 120))
     assert not fmt.validate_episode(tmp_path / "episodes" / "drawn_demo", known_scenes=scene_ids()).problems

@@ -166,7 +166,7 @@ BREAKAGES = ["truncated_video", "unreadable_video", "nan_row", "missing_column",
 MESSAGES = {  # what the quarantine says, where the words matter
     "decimal_comma": "has a decimal comma", "nan_row": "row 12 wz: missing", "negative_volume": "negative volume -5",
     "ground_truth_not_a_number": "'lots' is not a number", "path_as_episode_id": "not a path",
-    "duplicated_timestamps": "s after", "unknown_scene": "unknown scene 99 (known: 1-34, 1000-2999)",
+    "duplicated_timestamps": "s after", "unknown_scene": "unknown scene 99 (known: 1-34, 1000-3999)",
 }
 
 

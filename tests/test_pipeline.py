@@ -20,7 +20,7 @@ STAGES = ("episodes", "ingest", "ingest_target_view", "label", "train_phase", "t
           "train_fill_dagger", "aggregate_fill2", "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3",
           "aggregate_fill4", "train_fill_dagger4", "evaluate_online", "export", "explain")
 RESEARCH = ("world_failure_modes", "ablation", "rule_ablation", "diagnose", "hierarchy_dagger", "train_act",
-            "train_bc_long_horizon", "baselines", "bc_oracle_fill", "drawn_fill_round")  # the laboratory's, research/dvc.yaml
+            "train_bc_long_horizon", "baselines", "bc_oracle_fill", "drawn_fill_round", "design_screen")  # the laboratory's, research/dvc.yaml
 METHOD_DOCUMENTS = ("success", "adaptability", "manipulability", "robustness")  # evaluate_online's figures per method
 
 
@@ -244,6 +244,15 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     ablated = pd.read_csv(proj / "data/rule_ablation/trials.csv")
     assert set(ablated.scene) == {1000} and ablated.seed.nunique() == 1 and len(ablated) == len(shipped) + 2
     assert not set(ablated.seed) & set(pd.read_csv(proj / "data/online/trials.csv").seed)
+    # the design screen: the shipped method, the candidates and the paper's EHIL on both design draws
+    screen = json.loads((proj / "breakdowns/design_screen.json").read_text())
+    assert list(screen["draws"]) == ["design", "design_tables"]
+    assert all(set(d) == {"ehil_fill_ends_pour", "ehil_fill_fast_stream", "ehil"} for d in screen["draws"].values())
+    gains = screen["candidates"]["ehil_fill_fast_stream"]["paired"]
+    assert set(gains) == {"design", "design_tables"} and all(g["trials"] == 1 for g in gains.values())
+    screened = pd.read_csv(proj / "data/design_screen/trials.csv")
+    assert set(screened.scene) == {1000, 3000} and len(screened) == 2 * 3
+    assert not set(screened.seed) & set(pd.read_csv(proj / "data/online/trials.csv").seed)
     # DAgger of the robot's frames for F1/F2: the paper's EHIL on its new networks, on the trials the
     # paper's EHIL and the shipped method ran on the old ones (the design draw's, the report draw's, success)
     dagger = json.loads((proj / "breakdowns/hierarchy_dagger.json").read_text())

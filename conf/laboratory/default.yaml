@@ -17,6 +17,18 @@ hierarchy_dagger:  # stage hierarchy_dagger: DAgger of the robot's own frames fo
   # both on rule_ablation's trials.
   draws: [design, report]
   suites: [success]
+design_screen:  # stage design_screen: candidates on both design draws, paired with the shipped method (issue 38)
+  # The wide draw alone twice chose a design that lost on the paper's own scenes; the draw within
+  # Tables I and II showed the second loss before the report's trials ran (docs/fill_controller.md).
+  # A candidate passes where its paired gain's 95 % interval lies above zero on one draw and below
+  # zero on none. The report draw is refused.
+  out_dir: data/design_screen
+  method: ${evaluate.rule_ablation.method}  # the shipped preset
+  candidates: [ehil_fill_fast_stream]  # presets (conf/method) on the shipped preset's networks
+  beside: [ehil]  # on the same trials: the paper's EHIL
+  draws: [design, design_tables]  # design: rule_ablation's trials; design_tables: within Tables I and II
+  scenes: 40  # each draw's first 40 scenes, 4 pours each, as rule_ablation's and the report's
+  trials_per_scene: 4
 drawn_fill_round:  # stage drawn_fill_round: one more round of the fill network's aggregation, on drawn scenes (issue 38)
   # It decided the product's round 4 (train.fill_dagger4) on the shipped method's second training seed
   # (docs/fill_controller.md). Run again on round 4's network (seed 0), a fifth round on other drawn

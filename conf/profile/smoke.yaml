@@ -100,6 +100,9 @@ explain:
   traces:
     graphs: 2
 laboratory:
+  design_screen:
+    scenes: 1
+    trials_per_scene: 1
   hierarchy_dagger:
     rollouts:
       scenes: [18]

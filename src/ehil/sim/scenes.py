@@ -11,7 +11,7 @@ from functools import lru_cache
 import numpy as np
 
 from ehil.sim.geometry import ML, Container, make_container
-from ehil.vocabulary.scenes import bands, catalogue, draw_of, ranges
+from ehil.vocabulary.scenes import bands, catalogue, catalogue_ranges, draw_of, ranges, within_catalogue
 
 
 @dataclass(frozen=True)
@@ -64,15 +64,24 @@ def _hex(rgb) -> str:
 def draw_scene(scene_id: int) -> Scene:
     """The scene whose parameters ``numpy.random.default_rng(scene_id)`` draws from scenes.yaml's
     ``ranges`` (uniform each): shape, dimensions, container colour, drink and its colour, the
-    source's fill. The id must lie in a draw's band (``draws``); the same id is the same scene on
-    every machine and in every worker."""
+    source's fill. A draw ``within: catalogue`` draws the shape and dimensions within the
+    catalogue's ranges instead, a colour and a drink the catalogue names, and leaves the source to
+    the world (per trial, as for a catalogue scene). The id must lie in a draw's band (``draws``);
+    the same id is the same scene on every machine and in every worker."""
     split = draw_of(scene_id)
     if split is None:
         raise KeyError(f"scene {scene_id} is in no draw's band ({bands()})")
-    r = ranges()
+    within = within_catalogue(split)
+    r = catalogue_ranges() if within else ranges()
     rng = np.random.default_rng(int(scene_id))
     shape = str(r["shapes"][int(rng.integers(len(r["shapes"])))])
     dims = {k: round(float(rng.uniform(lo, hi)), 2) for k, (lo, hi) in r["dims_cm"][shape].items()}
+    size = size_class(make_container(shape, dims).capacity / ML)
+    if within:
+        color = str(r["colors"][int(rng.integers(len(r["colors"])))])
+        drink, drink_color = r["drinks"][int(rng.integers(len(r["drinks"])))]
+        return Scene(id=int(scene_id), split=split, shape=shape, size=size, color=color, drink=drink,
+                     drink_color=drink_color, dims_cm=dims)
     hsv = r["container_hsv"]
     h, s, v = (float(rng.uniform(*hsv[k])) for k in ("hue", "saturation", "value"))
     container_rgb = [255 * c for c in colorsys.hsv_to_rgb(h / 180.0, s / 255.0, v / 255.0)]
@@ -81,7 +90,5 @@ def draw_scene(scene_id: int) -> Scene:
     d = r["drinks"][drink]
     bgr = [b + rng.uniform(-d["jitter"], d["jitter"]) for b in d["bgr"]]
     source_ratio = round(float(rng.uniform(*r["source_ratio"])), 3)
-    container = make_container(shape, dims)
-    return Scene(id=int(scene_id), split=split, shape=shape, size=size_class(container.capacity / ML),
-                 color=_hex(container_rgb), drink=drink, drink_color=_hex(bgr[::-1]), dims_cm=dims,
-                 source_ratio=source_ratio)
+    return Scene(id=int(scene_id), split=split, shape=shape, size=size, color=_hex(container_rgb), drink=drink,
+                 drink_color=_hex(bgr[::-1]), dims_cm=dims, source_ratio=source_ratio)

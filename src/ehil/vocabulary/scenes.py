@@ -36,7 +36,7 @@ def scene_ids() -> list[int]:
 
 
 def id_ranges(ids) -> str:
-    """Sorted ids as runs: ``1-34, 1000-2999``."""
+    """Sorted ids as runs: ``1-34, 1000-3999``."""
     ids = sorted(set(int(i) for i in ids))
     runs, start = [], None
     for k, i in enumerate(ids):
@@ -55,7 +55,7 @@ def draws() -> dict[str, range]:
 
 
 def bands() -> str:
-    """The draws' bands as an error message names them: ``design 1000-1999, report 2000-2999``."""
+    """The draws' bands as an error message names them: ``design 1000-1999, report 2000-2999, ...``."""
     return ", ".join(f"{name} {band.start}-{band.stop - 1}" for name, band in draws().items())
 
 
@@ -67,3 +67,27 @@ def draw_of(scene_id: int) -> str | None:
 def ranges() -> dict:
     """What a drawn scene's parameters are drawn from (scenes.yaml's ``ranges``)."""
     return _document()["ranges"]
+
+
+@lru_cache(maxsize=1)
+def catalogue_ranges() -> dict:
+    """What a scene of a draw ``within: catalogue`` is drawn from: Tables I and II themselves. Per
+    shape each dimension's range over the catalogue's scenes of that shape, the container colours
+    and the (drink, drink colour) pairs the catalogue names, sorted; no source ratio (the world
+    draws it per trial, as for a catalogue scene)."""
+    entries = catalogue().values()
+    shapes = sorted({e["shape"] for e in entries})
+    dims = {s: {k: [min(e["dims_cm"][k] for e in entries if e["shape"] == s),
+                    max(e["dims_cm"][k] for e in entries if e["shape"] == s)]
+                for k in next(e for e in entries if e["shape"] == s)["dims_cm"]} for s in shapes}
+    return {"shapes": shapes, "dims_cm": dims, "colors": sorted({e["color"] for e in entries}),
+            "drinks": sorted({(e["drink"], e["drink_color"]) for e in entries})}
+
+
+def within_catalogue(draw: str) -> bool:
+    """Whether ``draw``'s scenes are drawn within the catalogue (``within: catalogue``) rather than
+    from ``ranges``."""
+    within = _document()["draws"][draw].get("within")
+    if within not in (None, "catalogue"):
+        raise ValueError(f"scenes.yaml: draws.{draw}.within: {within!r}; the one choice is catalogue")
+    return within == "catalogue"

@@ -43,9 +43,17 @@ scenes:
 # the design draw is what developers may look at and tune on, the report draw is run only to
 # report. The bands are disjoint, so no design trial shares a scene, a draw seed or a world seed
 # (seed + 100 id + i, i < 100) with a report trial or with a catalogue scene's trial.
+#
+# design_tables is a second design draw, its scenes drawn within Tables I and II themselves (each
+# dimension within the catalogue's range for its shape, a container colour and a drink the
+# catalogue names, the source drawn per trial as for a catalogue scene): a design twin of the
+# paper's suites, whose scenes lie that close to the demonstrations'. Designs decided on the wide
+# draw alone twice gained on the report draw and lost on the paper's unseen scenes
+# (docs/fill_controller.md), so a candidate is measured on both design draws.
 draws:
   design: {first: 1000, last: 1999}
   report: {first: 2000, last: 2999}
+  design_tables: {first: 3000, last: 3999, within: catalogue}
 # The ranges each parameter is drawn from, uniform. Each covers Tables I and II (the catalogue's
 # range in the comment) and exceeds it by about a third of its width or more on each side, as a
 # user's own containers would: the paper's 34 are one lab's crockery.
