@@ -31,7 +31,7 @@ def test_the_product_ships_three_methods_and_the_laboratory_ablates_every_one():
     ablation = cfg["evaluate"]["ablation"]
     assert ablation["methods"] is None and "lambda" in ablation["suites"]  # null: every method known
     methods = known_methods(ROOT / "conf")
-    assert methods[:2] == ["ehil", "bc"] and set(cfg["deploy"]["methods"]) < set(methods) and len(methods) == 17
+    assert methods[:2] == ["ehil", "bc"] and set(cfg["deploy"]["methods"]) < set(methods) and len(methods) == 18
 
 
 def test_load_params_applies_dotted_overrides(tmp_path):
