@@ -368,7 +368,7 @@ PRESETS = {
     "ehil_fill_fast_stream": ("fill_dagger4", tuple(r for r in ORDER if r != "stall_stop")),
     "ehil_fill_kept_rules": ("fill_dagger4", ("reckoned_stop", "lead_stop", "hold_back_f1", "state_from_fill",
                                               "slowing_onset")),
-    "ehil_fill_six_rules": ("fill_dagger4", tuple(r for r in SHIPPED if r not in ("thin_stream", "tilt_back"))),
+    "ehil_fill_seven_rules": ("fill_dagger4", tuple(r for r in SHIPPED if r != "thin_stream")),
 }
 
 
@@ -403,10 +403,10 @@ def test_the_shipped_preset_differs_from_the_ones_before_by_the_settings_chosen_
     fast = get_method("ehil_fill_fast_stream").config()
     assert fast["rules"]["fast_stream"] == {"rate": 0.08, "above": 0.6} and fast["fill_network"] == shipped["fill_network"]
     assert {k: v for k, v in fast["rules"].items() if k != "fast_stream"} == shipped["rules"]
-    # The six rules' candidate is the shipped method without the two that earn their place on neither design draw
-    six = get_method("ehil_fill_six_rules").config()
-    assert six["fill_network"] == shipped["fill_network"]
-    assert six["rules"] == {k: v for k, v in shipped["rules"].items() if k not in ("thin_stream", "tilt_back")}
+    # The seven rules' candidate is the shipped method without the one rule that earns its place on no design trial
+    seven = get_method("ehil_fill_seven_rules").config()
+    assert seven["fill_network"] == shipped["fill_network"]
+    assert seven["rules"] == {k: v for k, v in shipped["rules"].items() if k != "thin_stream"}
     lead = get_method("ehil_fill_lead").config()["rules"]
     assert lead["lead_stop"] == {"lead_s": 0.28} and lead["stall_stop"]["above"] == 0.75
 

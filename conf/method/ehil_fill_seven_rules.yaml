@@ -1,10 +1,9 @@
 # A candidate, not shipped (issue 38): the shipped method (ehil_fill_ends_pour.yaml, which says why each
-# of its settings is what it is) without the two rules that earn their place on neither design draw,
-# thin_stream and tilt_back (each left out alone costs less than its interval on both; fill_controller.md,
-# "Each rule on both design draws"). Both left out together: design draw 130/160 against 131
-# (-0.006 [-0.019, +0.000]), design_tables 151/160, trial for trial. Measured on the report draw and the
-# paper's suites before it may ship.
-name: ehil_fill_six_rules
+# of its settings is what it is) without thin_stream, the one rule that earns its place on no design trial
+# (fill_controller.md, "Each rule on both design draws" and "Pours that start part-full"). tilt_back,
+# which pours from empty do not need, stays: on the design draw's scenes started part-full, leaving it
+# out costs +0.100 [+0.050, +0.158] (120 trials). To be run by evaluate_online before it may ship.
+name: ehil_fill_seven_rules
 algorithm: fill_paced_ehil  # ehil.policy.methods.FillPacedEhil
 fill_network: fill_dagger4
 rules:
@@ -14,3 +13,4 @@ rules:
   state_from_fill: {}
   fill_stop: {frames: 2}
   slowing_onset: {frames: 12, omega: -0.0515}
+  tilt_back: {}
