@@ -490,6 +490,15 @@ evaluate:
     draw: design
     scenes: 40
     trials_per_scene: 4
+    part_full:
+    - case: A2
+      initial_state: 2
+    - case: A3
+      initial_state: 3
+    - case: B23
+      kind: drink
+      k1: 2
+      k2: 3
   lambda_ablation:
     lambdas:
     - 0.0

@@ -1,7 +1,9 @@
 """DVC stage `rule_ablation` (the laboratory's, research/dvc.yaml): the fewest rules that pour.
 The method (evaluate.rule_ablation.method, the shipped preset) with each of its rules left out in
-turn, every variant on the same trials of the design draw, beside the method and the paper's EHIL;
-what leaving each rule out costs, with its paired 95 % interval, and whether to keep it."""
+turn, every variant on the same trials of the design draw, beside the method and the paper's EHIL,
+and on the same scenes started part-full (evaluate.rule_ablation.part_full: Table IV's situations);
+what leaving each rule out costs on each kind of pour, with its paired 95 % interval, and whether
+to keep it (a cost beyond its interval on either)."""
 
 import sys
 from pathlib import Path
@@ -9,15 +11,17 @@ from pathlib import Path
 from omegaconf import OmegaConf
 
 from ehil.config import load_params, paths
-from ehil.evaluation.online import evaluate_models, plan_trials, summarise
-from ehil.evaluation.rule_ablation import ablation_table, leave_one_out, plot_ablation, rule_costs
+from ehil.evaluation.online import drawn_scene_ids, evaluate_models, plan_trials, rate, summarise
+from ehil.evaluation.rule_ablation import (PART_FULL, ablation_table, leave_one_out, part_full_trials, plot_ablation,
+                                           rule_costs, verdicts)
 from ehil.policy.methods import configure, networks_of
 from ehil.tracking import digest_files, publish
 from ehil.vocabulary import model_path
 
 # metrics/rule_ablation.json (`dvc metrics show metrics/rule_ablation.json`); per scene and failures in
 # breakdowns/rule_ablation.json.
-HEADLINE = ("methods.*.rate", "rules.*.rate", "rules.*.cost.drop", "rules.*.keep")
+HEADLINE = ("methods.*.rate", "rules.*.rate", "rules.*.cost.drop", "rules.*.keep", "part_full.rules.*.cost.drop",
+            "keep.*")
 
 
 def main() -> None:
@@ -31,17 +35,23 @@ def main() -> None:
     methods = [str(a.method), *(v.name for v, _ in variants.values()), *map(str, a.beside)]
     ev = OmegaConf.merge(cfg.evaluate, {"drawn": {"draw": a.draw, "scenes": a.scenes,
                                                   "trials_per_scene": a.trials_per_scene}, "videos_per_suite": 0})
-    trials = plan_trials(ev, int(cfg.data.label.n_states), suites=("drawn",), methods=methods)
+    n_states = int(cfg.data.label.n_states)
+    trials = plan_trials(ev, n_states, suites=("drawn",), methods=methods)
+    trials += part_full_trials(a.part_full, drawn_scene_ids(ev.drawn), int(ev.seed), methods, n_states)
     out = Path(a.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     records, _, files = evaluate_models(cfg, p["models"], p["labels"], trials, methods)
     records.to_csv(out / "trials.csv", index=False)
-    drawn = summarise(records)["drawn"]
+    drawn, part = summarise(records)["drawn"], records[records.suite == PART_FULL]
     summary = {"draw": str(a.draw), "scenes": int(a.scenes), "trials_per_scene": int(a.trials_per_scene),
                "methods": {m: drawn[m]["overall"] for m in (str(a.method), *map(str, a.beside))},
-               "rules": rule_costs(records, str(a.method), variants),
+               "rules": rule_costs(records[records.suite == "drawn"], str(a.method), variants),
+               PART_FULL: {"situations": OmegaConf.to_container(a.part_full),
+                           "methods": {m: rate(part[part.method == m]) for m in (str(a.method), *map(str, a.beside))},
+                           "rules": rule_costs(part, str(a.method), variants)},
                "per_scene": {m: drawn[m]["per_scene"] for m in methods}, "failures": {m: drawn[m]["failures"] for m in methods},
                "bundle_files_sha256": files}
+    summary["keep"] = verdicts(summary)
     plots = Path("plots")
     table = ablation_table(summary)
     table.to_csv(plots / "rule_ablation.csv", index=False)
@@ -52,7 +62,8 @@ def main() -> None:
     for r in table.itertuples():
         what = f"without {r.left_out}" if r.left_out else r.method
         cost = f"  cost {r.cost:+.3f} [{r.cost_low:+.3f}, {r.cost_high:+.3f}] {r.keep}" if r.left_out else ""
-        print(f"{what:32s} {r.successes}/{r.trials} = {r.rate:.2f} [{r.ci95_low:.2f}, {r.ci95_high:.2f}]{cost}")
+        print(f"{r.pours:10s} {what:32s} {r.successes}/{r.trials} = {r.rate:.2f} [{r.ci95_low:.2f}, {r.ci95_high:.2f}]"
+              f"{cost}" + (f", verdict {r.verdict}" if r.left_out else ""))
 
 
 if __name__ == "__main__":

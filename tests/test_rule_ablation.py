@@ -5,9 +5,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ehil.evaluation.rule_ablation import ablation_table, leave_one_out, paired_difference, rule_costs
+from omegaconf import OmegaConf
+
+from ehil.config import compose
+from ehil.evaluation.online import drawn_scene_ids, plan_trials
+from ehil.evaluation.rule_ablation import (PART_FULL, ablation_table, leave_one_out, paired_difference,
+                                           part_full_trials, rule_costs, verdicts)
 from ehil.policy import methods
 from ehil.policy.methods import get_method
+from ehil.rollout.trial import mid_state_ml
+from ehil.sim.scenes import get_scene
 
 
 @pytest.fixture(autouse=True)
@@ -56,10 +63,12 @@ def test_the_paired_drop_and_its_interval():
 def test_a_rule_is_kept_only_where_leaving_it_out_costs_more_than_its_interval():
     variants = leave_one_out("ehil_fill_ends_pour")
     trials = [(2000 + s, 7000 + i) for s in range(10) for i in range(4)]
-    rows = [{"method": "ehil_fill_ends_pour", "scene": s, "seed": t, "success": True} for s, t in trials]
+    rows = [{"method": "ehil_fill_ends_pour", "case": "design", "scene": s, "seed": t, "success": True}
+            for s, t in trials]
     for rule, (v, _) in variants.items():
         lost = 20 if rule == "fill_stop" else 1  # leaving fill_stop out loses half the pours, the others one
-        rows += [{"method": v.name, "scene": s, "seed": t, "success": k >= lost} for k, (s, t) in enumerate(trials)]
+        rows += [{"method": v.name, "case": "design", "scene": s, "seed": t, "success": k >= lost}
+                 for k, (s, t) in enumerate(trials)]
     records = pd.DataFrame(rows).sample(frac=1.0, random_state=0)  # the order trials finish in
     costs = rule_costs(records, "ehil_fill_ends_pour", variants)
     assert costs["fill_stop"]["keep"] and costs["fill_stop"]["cost"]["drop"] == pytest.approx(0.5)
@@ -68,6 +77,51 @@ def test_a_rule_is_kept_only_where_leaving_it_out_costs_more_than_its_interval()
                "rules": costs}
     table = ablation_table(summary)
     assert len(table) == 1 + len(variants) and set(table.keep) == {"", "keep", "drop"}
+    assert set(table.pours) == {"from empty"} and list(table.keep) == list(table.verdict)
+    # Pours that start part-full: tilt_back costs half of them and nothing of the pours from empty
+    part = records.assign(case="A2", success=True)
+    part.loc[part.method == variants["tilt_back"][0].name, "success"] = np.arange(len(trials)) % 2 == 0
+    summary[PART_FULL] = {"methods": summary["methods"], "rules": rule_costs(part, "ehil_fill_ends_pour", variants)}
+    keep = verdicts(summary)
+    assert keep["tilt_back"] and keep["fill_stop"] and sum(keep.values()) == 2  # kept where either costs
+    both = ablation_table(summary)
+    assert len(both) == 2 * len(table) and set(both.pours) == {"from empty", "part-full"}
+    tilt = both[both.left_out == "tilt_back"].set_index("pours")
+    assert tilt.keep.to_dict() == {"from empty": "drop", "part-full": "keep"} and set(tilt.verdict) == {"keep"}
     missing = records[~((records.method == variants["tilt_back"][0].name) & (records.scene == 2000))]
     with pytest.raises(ValueError, match="rule tilt_back: ehil_fill_ends_pour_without_tilt_back did not run"):
         rule_costs(missing, "ehil_fill_ends_pour", variants)
+
+
+def test_pours_that_start_part_full_are_table_ivs_situations_on_the_design_scenes_on_seeds_of_their_own():
+    cfg = compose()
+    a, n = cfg.evaluate.rule_ablation, int(cfg.data.label.n_states)
+    ev = OmegaConf.merge(cfg.evaluate, {"drawn": {"draw": a.draw, "scenes": a.scenes, "trials_per_scene": a.trials_per_scene}})
+    scenes = drawn_scene_ids(ev.drawn)
+    methods = ["ehil_fill_ends_pour", "ehil"]
+    part = part_full_trials(a.part_full, scenes, int(ev.seed), methods, n)
+    assert len(part) == len(scenes) * len(a.part_full) * len(methods) and {t.suite for t in part} == {PART_FULL}
+    for t in part:  # every method on the same trials
+        assert sum(u.scene == t.scene and u.seed == t.seed and u.case == t.case for u in part) == len(methods)
+    assert len({t.seed for t in part}) == len(scenes) * len(a.part_full)
+    k = {s: get_scene(s).container.capacity * 1e6 / n for s in scenes}
+    a2 = [t for t in part if t.case == "A2"]
+    assert all(t.initial_fill_ml == pytest.approx(mid_state_ml(2, k[t.scene])) and not t.additions for t in a2)
+    b23 = [t for t in part if t.case == "B23"]
+    assert all(len(t.additions) == 1 and t.additions[0].kind == "drink" and t.additions[0].volume_ml == pytest.approx(
+        k[t.scene]) for t in b23)
+    # their world seeds are no pour from empty's of the design draw, nor any report or catalogue suite's trial
+    others = plan_trials(ev, n, suites=("drawn",), methods=methods)
+    others += plan_trials(cfg.evaluate, n, methods=methods)
+    assert not {t.seed for t in part} & {t.seed for t in others}
+
+
+@pytest.mark.parametrize("situations, message", [
+    ([], r"evaluate.rule_ablation.part_full: 0 situations; 1-30"),
+    ([{"case": "A2", "initial_state": 2}, {"case": "A2", "initial_state": 3}], r"each situation needs a case of its own"),
+    ([{"initial_state": 2}], r"each situation needs a case of its own"),
+    ([{"case": "B", "kind": "drink", "k1": 2}], r"needs initial_state \(Situation A\) or kind, k1 and k2"),
+])
+def test_a_part_full_situation_that_says_too_little_is_refused(situations, message):
+    with pytest.raises(ValueError, match=message):
+        part_full_trials(OmegaConf.create(situations), [1000], 50000, ["ehil"], 5)

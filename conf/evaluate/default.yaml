@@ -43,6 +43,12 @@ rule_ablation:  # the laboratory's stage rule_ablation (research/dvc.yaml): each
   draw: design  # rules are chosen on what developers may look at: never the report draw
   scenes: 40
   trials_per_scene: 4
+  # the same scenes started part-full, one pour each per situation (world seeds +50, +51, ... of each scene): Table IV's
+  # kinds, where the draw's pours from empty never ask for tilt_back (docs/fill_controller.md, "Pours that start part-full")
+  part_full:
+    - {case: A2, initial_state: 2}  # Situation A: the target starts in the middle of state 2
+    - {case: A3, initial_state: 3}
+    - {case: B23, kind: drink, k1: 2, k2: 3}  # Situation B: at state 2, drink lifts the level to state 3
 lambda_ablation:  # closed-loop success against lambda (EHIL), in the laboratory's stage ablation
   lambdas: [0.0, 0.1, 0.2, 0.3, 0.4]
   scenes: [21, 22, 23, 24]

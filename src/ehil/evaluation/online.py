@@ -87,17 +87,9 @@ def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc"), adapta
                     add(Trial("success", case, int(scene), seed(scene, i), method))
     a = ev.adaptability
     for c in a.cases:
-        case = str(c.case)
-        cap = get_scene(int(c.scene)).container.capacity * 1e6
-        k = cap / n_states
         for i in range(int(a.trials_per_case)):
             for method in (m for m in methods if get_method(m).uses_lambda or not adaptability_needs_graph):
-                if "initial_state" in c:  # Situation A: start in the middle of state k
-                    add(Trial("adaptability", str(case), int(c.scene), seed(c.scene, 50 + i), method,
-                              initial_fill_ml=mid_state_ml(c.initial_state, k)))
-                else:  # Situation B: at state k1 someone adds what lifts the level to state k2
-                    add(Trial("adaptability", str(case), int(c.scene), seed(c.scene, 50 + i), method,
-                              additions=(topped_up(c.kind, c.k1, c.k2, k),)))
+                add(situation_trial("adaptability", c, int(c.scene), seed(c.scene, 50 + i), method, n_states))
     m = ev.manipulability
     for c in m.cases:
         for i in range(int(m.trials_per_case)):
@@ -133,6 +125,18 @@ def plan_trials(ev, n_states: int, suites=SUITES, methods=("ehil", "bc"), adapta
                 for method in methods:
                     add(Trial("drawn", str(d.draw), scene, seed(scene, i), method))
     return trials
+
+
+def situation_trial(suite: str, c, scene: int, seed: int, method: str, n_states: int) -> Trial:
+    """A pour in one of Table IV's situations (``c``: its ``case`` and either ``initial_state``,
+    Situation A: the target starts in the middle of that state; or ``kind``, ``k1`` and ``k2``,
+    Situation B: at state k1 someone adds ``kind``, drink or ice, that lifts the level to state k2)."""
+    k = get_scene(int(scene)).container.capacity * 1e6 / n_states
+    if "initial_state" in c:
+        return Trial(suite, str(c.case), int(scene), seed, method, initial_fill_ml=mid_state_ml(c.initial_state, k))
+    if all(f in c for f in ("kind", "k1", "k2")):
+        return Trial(suite, str(c.case), int(scene), seed, method, additions=(topped_up(c.kind, c.k1, c.k2, k),))
+    raise ValueError(f"situation {dict(c)}: needs initial_state (Situation A) or kind, k1 and k2 (Situation B)")
 
 
 def drawn_scene_ids(d) -> list[int]:

@@ -1,19 +1,24 @@
 """The fewest rules that pour (issue 38): the shipped fill-paced EHIL with each of its rules left
 out in turn, every variant on the same trials of the design draw (scenes developers may look at,
-never the report draw's), beside the method itself and the paper's EHIL. A rule is kept only
-where leaving it out costs more than its interval: the paired 95 % interval of the drop in
-success excludes zero."""
+never the report draw's), beside the method itself and the paper's EHIL. The draw pours into
+empty containers; the same scenes also start pours part-full, in Table IV's situations
+(``part_full_trials``), where a rule may earn its place that pours from empty never ask for
+(``tilt_back`` did). A rule is kept only where leaving it out costs more than its interval (the
+paired 95 % interval of the drop in success excludes zero) on either kind of pour."""
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
 
-from ehil.evaluation.online import METHOD_COLORS, rate
+from ehil.evaluation.online import METHOD_COLORS, rate, situation_trial
 from ehil.policy.methods import FillPacedEhil, get_method, use
 from ehil.policy.rules import NEEDS
 
 WITHOUT = "_without_"  # a variant's name: <method>_without_<rule>
+PART_FULL = "part_full"  # the suite of the design scenes' pours that start part-full
+# world seeds seed + 100 s + 50 + j for situation j: the adaptability suite's offsets, which no pour from empty uses
+FIRST_OFFSET, LAST_OFFSET = 50, 79
 
 
 def leave_one_out(method) -> dict[str, tuple[FillPacedEhil, tuple[str, ...]]]:
@@ -35,6 +40,20 @@ def leave_one_out(method) -> dict[str, tuple[FillPacedEhil, tuple[str, ...]]]:
     return variants
 
 
+def part_full_trials(situations, scenes, base_seed: int, methods, n_states: int) -> list:
+    """One pour per scene and situation (Table IV's kinds, without their scenes: ``situation_trial``),
+    every method on the same trials, each situation on world seed ``base_seed + 100 scene + 50 + j``."""
+    situations = list(situations)
+    if not situations or len(situations) > LAST_OFFSET - FIRST_OFFSET + 1:
+        raise ValueError(f"evaluate.rule_ablation.part_full: {len(situations)} situations; 1-"
+                         f"{LAST_OFFSET - FIRST_OFFSET + 1} (world seeds +{FIRST_OFFSET}..+{LAST_OFFSET} of each scene)")
+    cases = [str(c.get("case", "")) for c in situations]
+    if "" in cases or len(set(cases)) != len(cases):
+        raise ValueError(f"evaluate.rule_ablation.part_full: cases {cases}; each situation needs a case of its own")
+    return [situation_trial(PART_FULL, c, scene, base_seed + 100 * int(scene) + FIRST_OFFSET + j, m, n_states)
+            for scene in scenes for j, c in enumerate(situations) for m in methods]
+
+
 def paired_difference(a: np.ndarray, b: np.ndarray, resamples: int = 4000, seed: int = 0) -> dict:
     """The drop in success from ``a`` to ``b`` (0/1 outcomes of the same trials, in the same order)
     with a 95 % percentile interval from a seeded paired bootstrap over the trials."""
@@ -52,7 +71,7 @@ def paired_difference(a: np.ndarray, b: np.ndarray, resamples: int = 4000, seed:
 def rule_costs(records: pd.DataFrame, method: str, variants: dict) -> dict:
     """Per rule: the variant's success, what leaving the rule out costs (paired on the same trials)
     and whether to keep it (the drop's interval above zero)."""
-    key = ["scene", "seed"]
+    key = ["case", "scene", "seed"]
     full = records[records.method == method].set_index(key).sort_index()
     out = {}
     for rule, (variant, gone) in variants.items():
@@ -65,19 +84,32 @@ def rule_costs(records: pd.DataFrame, method: str, variants: dict) -> dict:
     return out
 
 
+def verdicts(summary: dict) -> dict[str, bool]:
+    """Rule -> keep it: leaving it out costs more than its interval on pours from empty
+    (``rules``) or on pours that start part-full (``part_full.rules``, where they ran)."""
+    part = summary.get(PART_FULL, {}).get("rules", {})
+    return {rule: bool(r["keep"] or part.get(rule, {}).get("keep", False)) for rule, r in summary["rules"].items()}
+
+
 def ablation_table(summary: dict) -> pd.DataFrame:
-    """One row per method (the shipped one, each variant, the paper's EHIL): rate, n, interval,
-    and for a variant the cost of its rule and the verdict (DVC plot, the note's table)."""
-    rows = []
-    for name, r in summary["methods"].items():
-        rows.append({"method": name, "left_out": "", "successes": r["successes"], "trials": r["trials"],
-                     "rate": r["rate"], "ci95_low": r["ci95"][0], "ci95_high": r["ci95"][1],
-                     "cost": float("nan"), "cost_low": float("nan"), "cost_high": float("nan"), "keep": ""})
-    for rule, r in summary["rules"].items():
-        rows.append({"method": r["method"], "left_out": "+".join(r["left_out"]), "successes": r["successes"],
-                     "trials": r["trials"], "rate": r["rate"], "ci95_low": r["ci95"][0], "ci95_high": r["ci95"][1],
-                     "cost": r["cost"]["drop"], "cost_low": r["cost"]["ci95"][0], "cost_high": r["cost"]["ci95"][1],
-                     "keep": "keep" if r["keep"] else "drop"})
+    """One row per kind of pour (``pours``: from empty, part-full) and method (the shipped one, each
+    variant, the paper's EHIL): rate, n, interval; for a variant the cost of its rule on those pours,
+    whether that alone keeps it (``keep``) and the rule's verdict on both (``verdict``; DVC plot,
+    the note's table)."""
+    rows, verdict = [], verdicts(summary)
+    sets = [("from empty", summary)] + ([("part-full", summary[PART_FULL])] if PART_FULL in summary else [])
+    for pours, d in sets:
+        for name, r in d["methods"].items():
+            rows.append({"pours": pours, "method": name, "left_out": "", "successes": r["successes"],
+                         "trials": r["trials"], "rate": r["rate"], "ci95_low": r["ci95"][0], "ci95_high": r["ci95"][1],
+                         "cost": float("nan"), "cost_low": float("nan"), "cost_high": float("nan"), "keep": "",
+                         "verdict": ""})
+        for rule, r in d["rules"].items():
+            rows.append({"pours": pours, "method": r["method"], "left_out": "+".join(r["left_out"]),
+                         "successes": r["successes"], "trials": r["trials"], "rate": r["rate"],
+                         "ci95_low": r["ci95"][0], "ci95_high": r["ci95"][1], "cost": r["cost"]["drop"],
+                         "cost_low": r["cost"]["ci95"][0], "cost_high": r["cost"]["ci95"][1],
+                         "keep": "keep" if r["keep"] else "drop", "verdict": "keep" if verdict[rule] else "drop"})
     return pd.DataFrame(rows)
 
 
@@ -87,7 +119,7 @@ def plot_ablation(table: pd.DataFrame, out):
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(9, 0.42 * len(table) + 1.2))
-    labels = [f"without {r.left_out}" if r.left_out else r.method for r in table.itertuples()]
+    labels = [(f"without {r.left_out}" if r.left_out else r.method) + f" ({r.pours})" for r in table.itertuples()]
     y = np.arange(len(table))[::-1]
     colors = [METHOD_COLORS.get(r.method, "grey") if not r.left_out else ("#2ca02c" if r.keep == "keep" else "#bbbbbb")
               for r in table.itertuples()]
@@ -99,6 +131,7 @@ def plot_ablation(table: pd.DataFrame, out):
                 va="center", fontsize=7, color="black")
     ax.set_yticks(y, labels, fontsize=8)
     ax.set_xlim(0, 1.02)
-    ax.set_xlabel("success on the design draw (95 % Wilson interval); green: a rule worth keeping", fontsize=8)
+    ax.set_xlabel("success on the design draw's scenes (95 % Wilson interval); green: a rule worth keeping "
+                  "on those pours", fontsize=8)
     ax.grid(axis="x", alpha=0.3)
     return save_figure(fig, out)
