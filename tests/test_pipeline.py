@@ -242,7 +242,12 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     shipped = yaml.safe_load((proj / "conf/method/ehil_fill_ends_pour.yaml").read_text())["rules"]
     assert list(rules["rules"]) == list(shipped) and all(r["trials"] == 1 for r in rules["rules"].values())
     ablated = pd.read_csv(proj / "data/rule_ablation/trials.csv")
-    assert set(ablated.scene) == {1000} and ablated.seed.nunique() == 1 and len(ablated) == len(shipped) + 2
+    drawn = ablated[ablated.suite == "drawn"]  # pours from empty, and the same scene started part-full
+    assert set(drawn.scene) == {1000} and drawn.seed.nunique() == 1 and len(drawn) == len(shipped) + 2
+    part = ablated[ablated.suite == "part_full"]
+    assert set(part.scene) == {1000} and set(part.case) == {"A2", "A3", "B23"} and len(part) == 3 * len(drawn)
+    assert part.seed.nunique() == 3 and not set(part.seed) & set(drawn.seed)
+    assert all(r["trials"] == 3 for r in rules["part_full"]["rules"].values()) and set(rules["keep"]) == set(shipped)
     assert not set(ablated.seed) & set(pd.read_csv(proj / "data/online/trials.csv").seed)
     # the design screen: the shipped method, the candidates and the paper's EHIL on both design draws
     screen = json.loads((proj / "breakdowns/design_screen.json").read_text())
