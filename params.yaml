@@ -349,7 +349,7 @@ trainer:
   enable_progress_bar: true
   enable_model_summary: false
 method:
-  name: ehil_fill_ends_pour
+  name: ehil_fill_seven_rules
   algorithm: fill_paced_ehil
   fill_network: fill_dagger4
   rules:
@@ -363,13 +363,6 @@ method:
     hold_back_f1:
       margin: 0.0
     state_from_fill: {}
-    thin_stream:
-      frames: 12
-      rise: 0.04
-      below: 0.787
-      band:
-      - 0.3
-      - 0.9
     fill_stop:
       frames: 2
     slowing_onset:
@@ -398,7 +391,7 @@ deploy:
   methods:
   - ehil
   - bc
-  - ehil_fill_ends_pour
+  - ehil_fill_seven_rules
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online
@@ -484,7 +477,7 @@ evaluate:
     methods: null
   rule_ablation:
     out_dir: data/rule_ablation
-    method: ehil_fill_ends_pour
+    method: ehil_fill_seven_rules
     beside:
     - ehil
     draw: design
@@ -547,7 +540,7 @@ explain:
     repeats: 1
     methods:
     - ehil
-    - ehil_fill_ends_pour
+    - ehil_fill_seven_rules
     goal_quantile: 0.95
     rehearsals: 5
     rehearsal_seed: 72000
@@ -619,7 +612,7 @@ laboratory:
     - success
   design_screen:
     out_dir: data/design_screen
-    method: ehil_fill_ends_pour
+    method: ehil_fill_seven_rules
     candidates:
     - ehil_fill_fast_stream
     beside:

@@ -23,7 +23,8 @@ POURING = ([0.0, 1.0, 0.0, 0.0], [0.0, 1.0] + [0.0] * N)
 
 ORDER = tuple(RULES)  # every rule, in the order a preset runs them
 BEFORE_FAST = tuple(r for r in ORDER if r != "fast_stream")  # every rule there was before fast_stream
-SHIPPED = tuple(r for r in BEFORE_FAST if r != "stall_stop")  # the shipped method's (conf/method/ehil_fill_ends_pour.yaml)
+ENDS_POUR = tuple(r for r in BEFORE_FAST if r != "stall_stop")  # ehil_fill_ends_pour's, shipped until issue 38
+SHIPPED = tuple(r for r in ENDS_POUR if r != "thin_stream")  # the shipped method's (conf/method/ehil_fill_seven_rules.yaml)
 
 
 def controller(rules: dict, lim=None, lam: float = 0.2) -> FillPacedController:
@@ -364,11 +365,11 @@ PRESETS = {
     "ehil_fill_tilt_back": ("fill_dagger3", ("reckoned_stop", "lead_stop", "stall_stop", *PAPERS, "tilt_back")),
     "ehil_fill_stream_tilt": ("fill_dagger3", BEFORE_FAST),
     "ehil_fill_ends_pour_dagger3": ("fill_dagger3", BEFORE_FAST),
-    "ehil_fill_ends_pour": ("fill_dagger4", SHIPPED),
+    "ehil_fill_ends_pour": ("fill_dagger4", ENDS_POUR),
     "ehil_fill_fast_stream": ("fill_dagger4", tuple(r for r in ORDER if r != "stall_stop")),
     "ehil_fill_kept_rules": ("fill_dagger4", ("reckoned_stop", "lead_stop", "hold_back_f1", "state_from_fill",
                                               "slowing_onset")),
-    "ehil_fill_seven_rules": ("fill_dagger4", tuple(r for r in SHIPPED if r != "thin_stream")),
+    "ehil_fill_seven_rules": ("fill_dagger4", SHIPPED),
 }
 
 
@@ -395,18 +396,18 @@ def test_the_shipped_preset_differs_from_the_ones_before_by_the_settings_chosen_
     ends["rules"]["hold_back_f1"] = stream["rules"]["hold_back_f1"]
     assert {**ends, "name": stream["name"]} == stream
     # The same rules on round 4's network, but the lead stop's lead_s and no stall stop (both chosen on the
-    # design trials after round 4); the fast stream's candidate is the shipped method and that rule
-    shipped, poured = get_method("ehil_fill_ends_pour").config(), get_method("ehil_fill_ends_pour_dagger3").config()["rules"]
-    assert shipped["fill_network"] == "fill_dagger4" and shipped["rules"]["lead_stop"] == {"lead_s": 0.4}
-    assert poured["lead_stop"] == {"lead_s": 0.28} and "stall_stop" not in shipped["rules"]
-    assert {**shipped["rules"], "lead_stop": poured["lead_stop"], "stall_stop": poured["stall_stop"]} == poured
+    # design trials after round 4), shipped until issue 38; the fast stream's candidate is it and that rule
+    eight, poured = get_method("ehil_fill_ends_pour").config(), get_method("ehil_fill_ends_pour_dagger3").config()["rules"]
+    assert eight["fill_network"] == "fill_dagger4" and eight["rules"]["lead_stop"] == {"lead_s": 0.4}
+    assert poured["lead_stop"] == {"lead_s": 0.28} and "stall_stop" not in eight["rules"]
+    assert {**eight["rules"], "lead_stop": poured["lead_stop"], "stall_stop": poured["stall_stop"]} == poured
     fast = get_method("ehil_fill_fast_stream").config()
-    assert fast["rules"]["fast_stream"] == {"rate": 0.08, "above": 0.6} and fast["fill_network"] == shipped["fill_network"]
-    assert {k: v for k, v in fast["rules"].items() if k != "fast_stream"} == shipped["rules"]
-    # The seven rules' candidate is the shipped method without the one rule that earns its place on no design trial
+    assert fast["rules"]["fast_stream"] == {"rate": 0.08, "above": 0.6} and fast["fill_network"] == eight["fill_network"]
+    assert {k: v for k, v in fast["rules"].items() if k != "fast_stream"} == eight["rules"]
+    # The shipped seven rules are the eight before them without the one that earns its place on no design trial
     seven = get_method("ehil_fill_seven_rules").config()
-    assert seven["fill_network"] == shipped["fill_network"]
-    assert seven["rules"] == {k: v for k, v in shipped["rules"].items() if k != "thin_stream"}
+    assert seven["fill_network"] == eight["fill_network"]
+    assert seven["rules"] == {k: v for k, v in eight["rules"].items() if k != "thin_stream"}
     lead = get_method("ehil_fill_lead").config()["rules"]
     assert lead["lead_stop"] == {"lead_s": 0.28} and lead["stall_stop"]["above"] == 0.75
 
@@ -418,9 +419,9 @@ def test_a_hydra_override_changes_one_setting_and_the_order_stays():
     cfg = compose(["method.rules.lead_stop.lead_s=0.3", "~method.rules.tilt_back"], config_dir=ROOT / "conf")
     method = configure(cfg)  # as a stage configures it from params.yaml
     try:
-        assert cfg.method.name == "ehil_fill_ends_pour"  # the default method is the shipped one
+        assert cfg.method.name == "ehil_fill_seven_rules"  # the default method is the shipped one
         assert [r.name for r in method.rules] == list(SHIPPED[:-1]) and method.rules[1].lead_s == 0.3
-        assert get_method("ehil_fill_ends_pour") is method  # the name means the configured one in this process
+        assert get_method("ehil_fill_seven_rules") is method  # the name means the configured one in this process
         assert method.params()["method.rules.lead_stop.lead_s"] == 0.3
     finally:
         from ehil.policy import methods
