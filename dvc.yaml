@@ -550,7 +550,7 @@ stages:
       - ${train.out_dir}/fill_dagger4
       - ${train.out_dir}/lambda.json
     params:
-      - method  # the shipped method's rules (conf/method/ehil_fill_seven_rules.yaml, as composed)
+      - method  # the shipped method's rules (conf/method/ehil_fill_tilt_on.yaml, as composed)
       - world
       - deploy.alpha_quantile
       - deploy.methods
@@ -608,7 +608,7 @@ stages:
       - breakdowns/offline.json
       - breakdowns/online.json
     params:
-      - method  # the shipped method's rules (conf/method/ehil_fill_seven_rules.yaml, as composed)
+      - method  # the shipped method's rules (conf/method/ehil_fill_tilt_on.yaml, as composed)
       - profile
       - deploy.alpha_quantile
       - deploy.methods
@@ -662,7 +662,7 @@ stages:
       - ${evaluate.out_dir}
       - plots/offline_predictions.parquet  # criterion 4's tolerance: F2 on the demonstrations held out
     params:
-      - method  # the shipped method's rules (conf/method/ehil_fill_seven_rules.yaml, as composed)
+      - method  # the shipped method's rules (conf/method/ehil_fill_tilt_on.yaml, as composed)
       - seed
       - explain
       - evaluate.workers  # the pours run on as many processes

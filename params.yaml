@@ -349,7 +349,7 @@ trainer:
   enable_progress_bar: true
   enable_model_summary: false
 method:
-  name: ehil_fill_seven_rules
+  name: ehil_fill_tilt_on
   algorithm: fill_paced_ehil
   fill_network: fill_dagger4
   rules:
@@ -369,6 +369,8 @@ method:
       frames: 12
       omega: -0.0515
     tilt_back: {}
+    tilt_on:
+      frames: 12
 deploy:
   alpha_quantile: 0.99
   tune:
@@ -391,7 +393,7 @@ deploy:
   methods:
   - ehil
   - bc
-  - ehil_fill_seven_rules
+  - ehil_fill_tilt_on
   registered_model: ehil-pouring
 evaluate:
   out_dir: data/online
@@ -477,7 +479,7 @@ evaluate:
     methods: null
   rule_ablation:
     out_dir: data/rule_ablation
-    method: ehil_fill_seven_rules
+    method: ehil_fill_tilt_on
     beside:
     - ehil
     draw: design
@@ -540,7 +542,7 @@ explain:
     repeats: 1
     methods:
     - ehil
-    - ehil_fill_seven_rules
+    - ehil_fill_tilt_on
     goal_quantile: 0.95
     rehearsals: 5
     rehearsal_seed: 72000
@@ -612,7 +614,7 @@ laboratory:
     - success
   design_screen:
     out_dir: data/design_screen
-    method: ehil_fill_seven_rules
+    method: ehil_fill_tilt_on
     candidates:
     - ehil_fill_fast_stream
     beside:

@@ -10,7 +10,7 @@ defaults:
   - model: default
   - train: default
   - trainer: default
-  - method: ehil_fill_seven_rules  # the shipped method; the sweep picks others (method=ehil,bc,...)
+  - method: ehil_fill_tilt_on  # the shipped method; the sweep picks others (method=ehil,bc,...)
   - deploy: default
   - evaluate: default
   - explain: default

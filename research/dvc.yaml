@@ -147,7 +147,7 @@ stages:
       - ${train.out_dir}/fill_dagger4
       - ${train.out_dir}/lambda.json
     params:
-      - method  # the shipped method's rules (conf/method/ehil_fill_seven_rules.yaml, as composed)
+      - method  # the shipped method's rules (conf/method/ehil_fill_tilt_on.yaml, as composed)
       - world
       - deploy.alpha_quantile
       - evaluate
@@ -209,7 +209,7 @@ stages:
       - ${train.out_dir}/fill_dagger4  # the shipped preset's fill network
       - ${train.out_dir}/lambda.json
     params:
-      - method  # the shipped method's rules (conf/method/ehil_fill_seven_rules.yaml, as composed)
+      - method  # the shipped method's rules (conf/method/ehil_fill_tilt_on.yaml, as composed)
       - world
       - deploy.alpha_quantile
       - evaluate

@@ -26,12 +26,12 @@ def test_the_product_ships_three_methods_and_the_laboratory_ablates_every_one():
     from ehil.policy.methods import known_methods
 
     cfg = OmegaConf.to_container(compose(config_dir=ROOT / "conf"), resolve=True)
-    assert cfg["deploy"]["methods"] == ["ehil", "bc", "ehil_fill_seven_rules"] == ["ehil", "bc", cfg["method"]["name"]]
+    assert cfg["deploy"]["methods"] == ["ehil", "bc", "ehil_fill_tilt_on"] == ["ehil", "bc", cfg["method"]["name"]]
     assert "lambda" not in cfg["evaluate"]["suites"]  # the lambda ablation is the laboratory's
     ablation = cfg["evaluate"]["ablation"]
     assert ablation["methods"] is None and "lambda" in ablation["suites"]  # null: every method known
     methods = known_methods(ROOT / "conf")
-    assert methods[:2] == ["ehil", "bc"] and set(cfg["deploy"]["methods"]) < set(methods) and len(methods) == 18
+    assert methods[:2] == ["ehil", "bc"] and set(cfg["deploy"]["methods"]) < set(methods) and len(methods) == 19
 
 
 def test_load_params_applies_dotted_overrides(tmp_path):

@@ -295,12 +295,12 @@ def test_the_robustness_suite_runs_every_method_on_world_seeds_no_other_suite_us
 
     robust = {"scenes": [17, 21], "perturbations": ["lighting", "camera_shift"], "trials_per_case": 3}
     ev = OmegaConf.merge(smoke_cfg.evaluate, {"robustness": robust})
-    methods = ("ehil", "bc", "ehil_fill_seven_rules")
+    methods = ("ehil", "bc", "ehil_fill_tilt_on")
     trials = plan_trials(ev, 8, methods=methods)
     rob = [t for t in trials if t.suite == "robustness"]
     assert len(rob) == 2 * 2 * 3 * len(methods)
     same = lambda m: [(t.case, t.scene, t.seed) for t in rob if t.method == m]  # noqa: E731
-    assert same("bc") == same("ehil") == same("ehil_fill_seven_rules")  # every method, the same pours
+    assert same("bc") == same("ehil") == same("ehil_fill_tilt_on")  # every method, the same pours
     for t in rob:  # the case is the perturbation, and the world gets it
         assert t.perturbations == (t.case,) and t.options().perturbations.names() == [t.case]
     others = {(t.scene, t.seed) for t in trials if t.suite != "robustness"}

@@ -90,7 +90,7 @@ def test_design_and_report_trials_never_share_a_scene_or_a_seed():
     """The report draw's trials (evaluate_online's suite) against the design draw's (the laboratory's),
     and both against every catalogue suite's: scene ids, draw seeds (the ids) and world seeds apart."""
     ev, n = _evaluate()
-    methods = ("ehil", "bc", "ehil_fill_seven_rules")
+    methods = ("ehil", "bc", "ehil_fill_tilt_on")
     report = [t for t in plan_trials(ev, n, methods=methods) if t.suite == "drawn"]
     assert len({(t.scene, t.seed) for t in report}) == 40 * 4 and {t.case for t in report} == {"report"}
     assert len(report) == 40 * 4 * len(methods)

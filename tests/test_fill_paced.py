@@ -18,13 +18,16 @@ from ehil.policy.rules import NEEDS, RULES, build_rules
 N = 8
 LEAVING_FULL = ([0.05, 0.0, 0.05, 0.9], [0.0] * (N + 1) + [1.0])  # what F1 and F2 say of a target not empty at the start
 POURING = ([0.0, 1.0, 0.0, 0.0], [0.0, 1.0] + [0.0] * N)
+APPROACHING = ([1.0, 0.0, 0.0, 0.0], [1.0] + [0.0] * (N + 1))
 
 
 
 ORDER = tuple(RULES)  # every rule, in the order a preset runs them
-BEFORE_FAST = tuple(r for r in ORDER if r != "fast_stream")  # every rule there was before fast_stream
+BEFORE_TILT_ON = tuple(r for r in ORDER if r != "tilt_on")  # every rule there was before tilt_on
+BEFORE_FAST = tuple(r for r in BEFORE_TILT_ON if r != "fast_stream")  # every rule there was before fast_stream
 ENDS_POUR = tuple(r for r in BEFORE_FAST if r != "stall_stop")  # ehil_fill_ends_pour's, shipped until issue 38
-SHIPPED = tuple(r for r in ENDS_POUR if r != "thin_stream")  # the shipped method's (conf/method/ehil_fill_seven_rules.yaml)
+SEVEN = tuple(r for r in ENDS_POUR if r != "thin_stream")  # ehil_fill_seven_rules', shipped until tilt_on
+SHIPPED = (*SEVEN, "tilt_on")  # the shipped method's (conf/method/ehil_fill_tilt_on.yaml)
 
 
 def controller(rules: dict, lim=None, lam: float = 0.2) -> FillPacedController:
@@ -269,6 +272,7 @@ def test_a_faster_stream_than_the_cap_near_the_brim_tilts_on_as_slowly_as_any_de
     ({"reckoned_stop": {}, "fast_stream": {"rate": 0.0}}, "rule fast_stream: rate = 0.0"),
     ({"reckoned_stop": {}, "fast_stream": {"above": 1.0}}, "rule fast_stream: above = 1.0"),
     ({"fast_stream": {}}, "fast_stream needs rules.reckoned_stop before it"),
+    ({"tilt_on": {"frames": 0}}, "rule tilt_on: frames = 0"),
     ({"fill_stop": {"frame": 2}}, r"rules.fill_stop: unknown settings \['frame'\]"),
     ({"glare_stop": {}}, "rules.glare_stop: no such rule")])
 def test_impossible_settings_are_refused_naming_the_rule_and_field(rules, match):
@@ -307,6 +311,40 @@ def test_slowing_down_may_tilt_a_fuller_source_back_below_the_demonstrated_tilts
     for _ in range(5):
         d = c.decide(*POURING, -0.2, 0.5)
     assert d.phase == 1 and d.theta >= 0.3 - 1e-9
+
+
+def test_a_cup_held_at_a_phases_highest_tilt_waits_there_then_tilts_on():
+    """A source holding less drink than the demonstrators' pours only beyond approaching's highest
+    demonstrated tilt (1.2 rad here), and gives out above pouring's (1.4): M(.) holds the cup at each,
+    and the pour never starts or stops short. With tilt_on the cup stays at a bound ``frames`` steps,
+    then tilts on: approaching no further than pouring's highest tilt, pouring up to the wrist's limit."""
+    held, on = paced(), paced(tilt_on={"frames": 5})
+    for c in (held, on):
+        c.reset()
+    dh, do = ([c.decide(*APPROACHING, 0.0, 0.0) for _ in range(100)] for c in (held, on))
+    th, to = [d.theta for d in dh], [d.theta for d in do]
+    assert max(th) == pytest.approx(1.2) and th[-1] == pytest.approx(1.2)  # the paper's M(.): held for good
+    reached = next(i for i, t in enumerate(th) if t == pytest.approx(1.2))
+    assert to[:reached + 1] == th[:reached + 1]  # alike up to the bound
+    assert sum(t == pytest.approx(1.2) for t in to) == 5  # the wait there
+    assert to[reached + 5] > 1.2 and to[-1] == pytest.approx(1.4) and max(to) <= 1.4 + 1e-12
+    assert all(d.phase == 0 for d in do)
+    assert "5 steps at phase 0's highest tilt 1.200 rad: it may tilt on up to 1.400 rad" in do[reached + 5].rules
+    # F1 sees the stream at 1.4: pouring, held at its highest tilt 5 steps, then on to the wrist's limit
+    dp = [on.decide(*POURING, 0.1, 0.05) for _ in range(200)]
+    tp = [d.theta for d in dp]
+    assert all(d.phase == 1 for d in dp) and sum(t == pytest.approx(1.4) for t in tp) == 5
+    assert tp[-1] == pytest.approx(on.limits.theta_max) and max(tp) <= on.limits.theta_max
+    for c in (held, on):  # without the rule pouring is held at 1.4
+        c.reset(theta0=1.4)
+    assert max(held.decide(*POURING, 0.1, 0.05).theta for _ in range(50)) == pytest.approx(1.4)
+    # A cup that reaches the bound while F1 sees the stream within the wait is never tilted on by the rule:
+    # pouring goes on within its own range, as without it.
+    c = paced(tilt_on={"frames": 5})
+    c.reset()
+    ds = [c.decide(*APPROACHING, 0.0, 0.0) for _ in range(reached + 3)] + [c.decide(*POURING, 0.1, 0.05)]
+    assert ds[-1].phase == 1 and ds[-1].theta == pytest.approx(1.2 + 0.1 / 25)
+    assert not any("may tilt on" in r for d in ds for r in d.rules)
 
 
 def test_slowing_down_begins_tilting_back_at_least_at_the_onsets_omega():
@@ -366,10 +404,11 @@ PRESETS = {
     "ehil_fill_stream_tilt": ("fill_dagger3", BEFORE_FAST),
     "ehil_fill_ends_pour_dagger3": ("fill_dagger3", BEFORE_FAST),
     "ehil_fill_ends_pour": ("fill_dagger4", ENDS_POUR),
-    "ehil_fill_fast_stream": ("fill_dagger4", tuple(r for r in ORDER if r != "stall_stop")),
+    "ehil_fill_fast_stream": ("fill_dagger4", tuple(r for r in BEFORE_TILT_ON if r != "stall_stop")),
     "ehil_fill_kept_rules": ("fill_dagger4", ("reckoned_stop", "lead_stop", "hold_back_f1", "state_from_fill",
                                               "slowing_onset")),
-    "ehil_fill_seven_rules": ("fill_dagger4", SHIPPED),
+    "ehil_fill_seven_rules": ("fill_dagger4", SEVEN),
+    "ehil_fill_tilt_on": ("fill_dagger4", SHIPPED),
 }
 
 
@@ -408,6 +447,10 @@ def test_the_shipped_preset_differs_from_the_ones_before_by_the_settings_chosen_
     seven = get_method("ehil_fill_seven_rules").config()
     assert seven["fill_network"] == eight["fill_network"]
     assert seven["rules"] == {k: v for k, v in eight["rules"].items() if k != "thin_stream"}
+    # The shipped rules are those seven and tilt_on, last
+    shipped = get_method("ehil_fill_tilt_on").config()
+    assert shipped["fill_network"] == seven["fill_network"] and list(shipped["rules"])[-1] == "tilt_on"
+    assert shipped["rules"] == {**seven["rules"], "tilt_on": {"frames": 12}}
     lead = get_method("ehil_fill_lead").config()["rules"]
     assert lead["lead_stop"] == {"lead_s": 0.28} and lead["stall_stop"]["above"] == 0.75
 
@@ -419,9 +462,9 @@ def test_a_hydra_override_changes_one_setting_and_the_order_stays():
     cfg = compose(["method.rules.lead_stop.lead_s=0.3", "~method.rules.tilt_back"], config_dir=ROOT / "conf")
     method = configure(cfg)  # as a stage configures it from params.yaml
     try:
-        assert cfg.method.name == "ehil_fill_seven_rules"  # the default method is the shipped one
-        assert [r.name for r in method.rules] == list(SHIPPED[:-1]) and method.rules[1].lead_s == 0.3
-        assert get_method("ehil_fill_seven_rules") is method  # the name means the configured one in this process
+        assert cfg.method.name == "ehil_fill_tilt_on"  # the default method is the shipped one
+        assert [r.name for r in method.rules] == [r for r in SHIPPED if r != "tilt_back"] and method.rules[1].lead_s == 0.3
+        assert get_method("ehil_fill_tilt_on") is method  # the name means the configured one in this process
         assert method.params()["method.rules.lead_stop.lead_s"] == 0.3
     finally:
         from ehil.policy import methods
@@ -442,7 +485,7 @@ def test_invariants_hold_for_any_model_output_and_any_fill(steps, lam, margin, s
     lim = limits()
     more = {**({"stall_stop": {"frames": stall_frames}} if stall_frames else {}),
             **({"reckoned_stop": {"frames": reckon_frames}} if reckon_frames else {}),
-            **({"lead_stop": {}} if reckon_frames and lead_and_tilt else {}), **({"tilt_back": {}} if lead_and_tilt else {}),
+            **({"lead_stop": {}} if reckon_frames and lead_and_tilt else {}), **({"tilt_back": {}, "tilt_on": {"frames": 3}} if lead_and_tilt else {}),
             **({"slowing_onset": {"frames": onset_frames}} if onset_frames else {}),
             **({"thin_stream": {"frames": thin_frames}} if thin_frames else {})}
     chosen = {"hold_back_f1": {"margin": margin}, "state_from_fill": {}, "fill_stop": {"frames": 2}, **more}

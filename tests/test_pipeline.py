@@ -103,7 +103,7 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     online = yaml.safe_load((proj / "breakdowns/online.json").read_text())
     trials = pd.read_csv(proj / "data/online/trials.csv")
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
-    assert methods == ["ehil", "bc", "ehil_fill_seven_rules"]  # the paper's two and the variant that pours best
+    assert methods == ["ehil", "bc", "ehil_fill_tilt_on"]  # the paper's two and the variant that pours best
     # smoke: 1 trial per scene, seen 18 + unseen 21, every method of the bundle on the same seeds
     assert len(trials[trials.suite == "success"]) == 2 * len(methods)
     assert set(trials[trials.method == "ehil"].seed) >= set(trials[trials.method == "bc"].seed)
@@ -138,15 +138,15 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     bundle = load_bundle(proj / "bundle")
     assert bundle.manifest["lambda"] == tuning["lambda"]
     assert bundle.manifest["metrics"]["online"]["success"]["ehil"]["overall"]["trials"] == 2
-    # the bundle ships what its methods run: ehil_fill_seven_rules reads round 4's fill network on the target's view
+    # the bundle ships what its methods run: ehil_fill_tilt_on reads round 4's fill network on the target's view
     assert set(bundle.manifest["files"]) == {f"{n}.onnx" for n in ("phase", "state", "action", "bc", "fill_dagger4")}
     assert bundle.manifest["views"]["target"]["resize"] == [72, 50]
     # where the demonstrators slowed down (the label stage's) and the shipped preset's rules, in the manifest
     assert 0.8 < bundle.manifest["demonstrators"]["retreat_fill"] < 1.0
     demonstrators = json.loads((proj / "data/labelled/demonstrators.json").read_text())
     assert bundle.manifest["demonstrators"]["retreat_fill"] == demonstrators["retreat_fill"]
-    shipped_rules = bundle.manifest["method_configs"]["ehil_fill_seven_rules"]["rules"]
-    assert list(shipped_rules) == list(yaml.safe_load((ROOT / "conf/method/ehil_fill_seven_rules.yaml").read_text())["rules"])
+    shipped_rules = bundle.manifest["method_configs"]["ehil_fill_tilt_on"]["rules"]
+    assert list(shipped_rules) == list(yaml.safe_load((ROOT / "conf/method/ehil_fill_tilt_on.yaml").read_text())["rules"])
     # Table III of every trained network in breakdowns/offline.json, of the bundle's own in its manifest
     offline = yaml.safe_load((proj / "breakdowns/offline.json").read_text())
     assert {"fill_mae", "hierarchy2_target_view_accuracy", "fill_dagger3_mae", "fill_dagger4_mae"} <= set(
@@ -238,8 +238,8 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     assert (proj / "data/bc_oracle_fill/models/bc/model.pt").is_file() and not (proj / "data/.bc_oracle_fill_frames").exists()
     # the rule ablation: the shipped method, each rule left out, the paper's EHIL, on the design draw alone
     rules = json.loads((proj / "breakdowns/rule_ablation.json").read_text())
-    assert rules["draw"] == "design" and set(rules["methods"]) == {"ehil_fill_seven_rules", "ehil"}
-    shipped = yaml.safe_load((proj / "conf/method/ehil_fill_seven_rules.yaml").read_text())["rules"]
+    assert rules["draw"] == "design" and set(rules["methods"]) == {"ehil_fill_tilt_on", "ehil"}
+    shipped = yaml.safe_load((proj / "conf/method/ehil_fill_tilt_on.yaml").read_text())["rules"]
     assert list(rules["rules"]) == list(shipped) and all(r["trials"] == 1 for r in rules["rules"].values())
     ablated = pd.read_csv(proj / "data/rule_ablation/trials.csv")
     drawn = ablated[ablated.suite == "drawn"]  # pours from empty, and the same scene started part-full
@@ -252,7 +252,7 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     # the design screen: the shipped method, the candidates and the paper's EHIL on both design draws
     screen = json.loads((proj / "breakdowns/design_screen.json").read_text())
     assert list(screen["draws"]) == ["design", "design_tables"]
-    assert all(set(d) == {"ehil_fill_seven_rules", "ehil_fill_fast_stream", "ehil"} for d in screen["draws"].values())
+    assert all(set(d) == {"ehil_fill_tilt_on", "ehil_fill_fast_stream", "ehil"} for d in screen["draws"].values())
     gains = screen["candidates"]["ehil_fill_fast_stream"]["paired"]
     assert set(gains) == {"design", "design_tables"} and all(g["trials"] == 1 for g in gains.values())
     screened = pd.read_csv(proj / "data/design_screen/trials.csv")
@@ -263,7 +263,7 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     dagger = json.loads((proj / "breakdowns/hierarchy_dagger.json").read_text())
     assert set(dagger["suites"]) == {"design draw", "report draw", "success"}
     for g, s in dagger["suites"].items():
-        assert set(s) == {"ehil_hierarchy_dagger", "ehil", "ehil_fill_seven_rules"}, g
+        assert set(s) == {"ehil_hierarchy_dagger", "ehil", "ehil_fill_tilt_on"}, g
         assert s["ehil"]["trials"] == s["ehil_hierarchy_dagger"]["trials"] == s["ehil"]["gain"]["trials"] > 0
     online_ehil = online_doc["success"]["ehil"]["overall"]
     assert dagger["suites"]["success"]["ehil"]["successes"] == online_ehil["successes"]
@@ -277,7 +277,7 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     drawn = json.loads((proj / "breakdowns/drawn_fill_round.json").read_text())
     assert set(drawn["suites"]) == {"design draw"} and drawn["rollouts"]["round"] == 5
     s = drawn["suites"]["design draw"]
-    assert s["ehil_fill_seven_rules"]["trials"] == s["after the drawn round"]["trials"] == s["gain"]["trials"] > 0
+    assert s["ehil_fill_tilt_on"]["trials"] == s["after the drawn round"]["trials"] == s["gain"]["trials"] > 0
     rolled = pd.read_csv(proj / "data/drawn_fill_round/rollouts.csv")
     assert set(rolled.scene) == {1002} and not set(rolled.seed) & set(ablated.seed)
     doc5 = io.load(proj / "data/drawn_fill_round/models/fill_dagger4/model.pt")[1]
@@ -311,7 +311,7 @@ def test_repro_explains_predictions_perturbations_and_failures(repro):
     proj, _, _, _ = repro
     explain = yaml.safe_load((proj / "breakdowns/explain.json").read_text())
     pred = explain["prediction"]
-    assert set(pred["methods"]) == {"ehil", "ehil_fill_seven_rules"}  # the paper's EHIL and the shipped variant
+    assert set(pred["methods"]) == {"ehil", "ehil_fill_tilt_on"}  # the paper's EHIL and the shipped variant
     for r in pred["methods"].values():  # smoke: scenes 18 and 21 (camera shifted), and the report draw's first
         assert r["predictions"] == r["paper_criteria"]["predictions"] == 3 and 0 <= r["correct"] <= 3
         assert set(r["by_criterion"]) == {"0", "1", "2", "3", "4", "5"}
@@ -321,7 +321,7 @@ def test_repro_explains_predictions_perturbations_and_failures(repro):
     assert (proj / "data/explain/prediction/criteria_drawn.png").is_file()
     # criterion 4 reads what each method stops on: F2's N for the paper's EHIL, its fill network for the variant
     assert pred["criterion_4"]["ehil"]["reading"] == "F2 reaches N"
-    assert pred["criterion_4"]["ehil_fill_seven_rules"]["reading"].startswith("fill_dagger4 reads")
+    assert pred["criterion_4"]["ehil_fill_tilt_on"]["reading"].startswith("fill_dagger4 reads")
     assert all(c["held_out_demonstrations"] > 0 and c["tolerance_frames"] >= 0 for c in pred["criterion_4"].values())
     table = pd.read_csv(proj / "data/explain/prediction.csv", dtype={"criteria": str})
     assert set(table.columns) >= {"method", "predicted_success", "predicted_success_paper", "actual_success", "correct",
@@ -417,7 +417,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
         m = r.data.tags["method"]
         mine = {k: v for k, v in online.data.metrics.items() if f".{m}." in k and k.split(".")[1] in METHOD_DOCUMENTS}
         assert mine and {k: r.data.metrics.get(k) for k in mine} == mine, m
-    variant = next(r for r in per_method if r.data.tags["method"] == "ehil_fill_seven_rules")
+    variant = next(r for r in per_method if r.data.tags["method"] == "ehil_fill_tilt_on")
     assert variant.data.params["method.rules.reckoned_stop.frames"] == "25"  # how the variant differs, in the compare view
     assert variant.data.params["method.rules.slowing_onset.omega"] == "-0.0515"
     assert variant.data.params["method.rules.hold_back_f1.margin"] == "0.0"  # what it changes of ehil_fill_stream_tilt

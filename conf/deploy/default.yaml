@@ -6,9 +6,9 @@ tune:  # stage tune_lambda: replay demonstrations not trained on through F1/F2 w
   trace_episodes: 2  # Fig. 8: state traces per lambda of this many episodes
 bundle_dir: bundle
 # The methods the bundle ships; evaluate_online runs each of them on the same trials (what is evaluated is
-# what is shipped): the paper's EHIL and BC, and ehil_fill_seven_rules, the variant that pours best in the world
+# what is shipped): the paper's EHIL and BC, and ehil_fill_tilt_on, the variant that pours best in the world
 # with the fewest rules (issues 12 and 38: EHIL with a stop and a pace read from the target's fill, after four
 # rounds of data aggregation; its pouring ends by the fill alone, not by F1).
 # The ablation of every preset is the laboratory's stage ablation (research/dvc.yaml, evaluate.ablation).
-methods: [ehil, bc, ehil_fill_seven_rules]
+methods: [ehil, bc, ehil_fill_tilt_on]
 registered_model: ehil-pouring  # MLflow model registry name

@@ -38,7 +38,7 @@ ablation:  # the laboratory's stage `ablation` (research/dvc.yaml): every method
   methods: null  # null: the paper's and every preset of conf/method (ehil.policy.methods.known_methods)
 rule_ablation:  # the laboratory's stage rule_ablation (research/dvc.yaml): each of the method's rules left out in turn
   out_dir: data/rule_ablation
-  method: ehil_fill_seven_rules  # the shipped method
+  method: ehil_fill_tilt_on  # the shipped method
   beside: [ehil]  # on the same trials: the paper's EHIL
   draw: design  # rules are chosen on what developers may look at: never the report draw
   scenes: 40

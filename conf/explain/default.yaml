@@ -6,7 +6,7 @@ roi: [0.40, 0.30, 0.92, 1.0]  # region of interest (the target), fractions of th
 prediction:  # fourth experiment: predict from a demonstration, then run closed loop
   seed: 70000
   repeats: 1
-  methods: [ehil, ehil_fill_seven_rules]  # each predicted and scored on the same pours: the paper's EHIL and the shipped variant
+  methods: [ehil, ehil_fill_tilt_on]  # each predicted and scored on the same pours: the paper's EHIL and the shipped variant
   goal_quantile: 0.95  # criterion 4: F2's goal transition off by more than this quantile of held-out demonstrations' |offset|
   rehearsals: 5  # criterion 5: pours of the task in the world before the scored one; fewer than half succeed: failure
   rehearsal_seed: 72000  # its pours' seeds: rehearsal_seed + 7919 r + scene (the scored pour's: seed + 7919 (repeat + 1) + scene)

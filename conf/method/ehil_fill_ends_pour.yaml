@@ -1,5 +1,5 @@
-# The method shipped until issue 38: the shipped rules (ehil_fill_seven_rules.yaml, which says why each
-# setting is what it is) with thin_stream, which tilts on through a stream thinner than any demonstration's.
+# The method shipped until issue 38: the shipped rules (ehil_fill_tilt_on.yaml, which says why each
+# setting is what it is) less tilt_on, with thin_stream, which tilts on through a stream thinner than any demonstration's.
 # Left out, it cost nothing on any design trial (fill_controller.md, "Each rule on both design draws").
 # Round 4 of the fill network's aggregation poured with these rules (ehil_fill_ends_pour_dagger3.yaml).
 name: ehil_fill_ends_pour

@@ -1,25 +1,14 @@
-# The shipped method: the paper's EHIL with a fill network on the target's view and these rules before
-# Algorithm 2, run in this order (ehil.policy.rules; docs/fill_controller.md tells what each fixed).
-# Change one with `dvc exp run -S method.rules.lead_stop.lead_s=0.3` or a Hydra override of the same key.
-# Where the operators slowed down (retreat_fill, overshoot) comes from the label stage, not from here.
-# Issue 38: the eight rules shipped before (ehil_fill_ends_pour.yaml) less thin_stream, the one rule that
-# earns its place on no design trial (fill_controller.md, "Each rule on both design draws" and "Pours that
-# start part-full"). tilt_back, which pours from empty do not need, stays: on the design draw's scenes
-# started part-full, leaving it out costs +0.100 [+0.050, +0.158] (120 trials).
+# The method shipped until tilt_on (issue 38): the shipped rules (ehil_fill_tilt_on.yaml, which says why each
+# setting is what it is) without tilt_on. M(.) holds its cup at each phase's highest demonstrated tilt, so a
+# source holding less drink than the demonstrators' never starts to pour, or stops short of full.
 name: ehil_fill_seven_rules
 algorithm: fill_paced_ehil  # ehil.policy.methods.FillPacedEhil
 fill_network: fill_dagger4  # models/fill_dagger4: the fill network after four rounds of data aggregation, the last on drawn scenes
 rules:
-  reckoned_stop: {frames: 25, band: [0.3, 0.9]}  # above 0.9 read, stop by the fill reckoned at the band's rate
-  # Stop when what is still to come at that rate reaches the demonstrators' final fill. 0.4 s, not the
-  # demonstrators' 0.28: chosen on the design trials (rule_ablation's 160, seed 0), where 0.28, 0.4, 0.55
-  # and 0.7 poured 112, 120, 122 and 114; 0.4 is the one whose paired gain's interval lies above zero
-  # (+0.050 [+0.013, +0.088]); on the training scenes' design trials all three pour 62/64 (fill_controller.md).
+  reckoned_stop: {frames: 25, band: [0.3, 0.9]}
   lead_stop: {lead_s: 0.4}
-  # No stall_stop (stop when the reading near the brim stops rising): on round 4's network it cost success on
-  # the design trials, 131/160 without it against 120/160 (+0.069 [+0.031, +0.113]; rule_ablation, fill_controller.md).
-  hold_back_f1: {margin: 0.0}  # F1 may not slow down or leave before the fill is read at the stop
-  state_from_fill: {}  # before the stop, s = 1 + floor(fill N)
-  fill_stop: {frames: 2}  # the fill read at the stop on 2 frames in a row: slowing down
-  slowing_onset: {frames: 12, omega: -0.0515}  # slowing down tilts back at least as fast as the slowest demonstrator
-  tilt_back: {}  # slowing down may tilt back below the demonstrated tilts
+  hold_back_f1: {margin: 0.0}
+  state_from_fill: {}
+  fill_stop: {frames: 2}
+  slowing_onset: {frames: 12, omega: -0.0515}
+  tilt_back: {}

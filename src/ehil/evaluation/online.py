@@ -329,7 +329,8 @@ METHOD_COLORS = {"ehil": "#1f77b4", "bc": "#d62728", "ehil_target_view": "#2ca02
                  "ehil_fill_lead": "#393b79", "ehil_fill_lead_dagger3": "#637939",
                  "ehil_fill_tilt_back": "#843c39", "ehil_fill_stream_tilt": "#7b4173", "ehil_fill_ends_pour": "#e7969c",
                  "ehil_fill_kept_rules": "#9edae5",
-                 "ehil_fill_fast_stream": "#c49c94", "ehil_fill_seven_rules": "#f7b6d2"}
+                 "ehil_fill_fast_stream": "#c49c94", "ehil_fill_seven_rules": "#f7b6d2",
+                 "ehil_fill_tilt_on": "#ad494a"}
 
 
 def plot_success(records: pd.DataFrame, out: Path) -> Path:

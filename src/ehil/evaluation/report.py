@@ -22,7 +22,7 @@ BEGIN, END = "<!-- results:begin (python -m ehil.evaluation.report --write READM
 PAPER = {"ehil": {"seen": (48, 50), "unseen": (44, 50), "overall": (92, 100)},
          "bc": {"seen": (35, 50), "unseen": (24, 50), "overall": (59, 100)}}
 SUITE_DOCUMENTS = tuple(s for s in SUITES if s != "lambda")  # the suites a method's row reads (lambda: EHIL's ablation)
-NAMES = {"ehil": "the paper's EHIL", "bc": "the paper's BC (ResNet)", "ehil_fill_seven_rules": "shipped: fill-paced EHIL",
+NAMES = {"ehil": "the paper's EHIL", "bc": "the paper's BC (ResNet)", "ehil_fill_tilt_on": "shipped: fill-paced EHIL",
          "bc_long_horizon": "BC at its best: 1 s horizon (laboratory)", "act": "ACT-style policy (laboratory)"}
 
 

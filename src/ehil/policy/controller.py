@@ -303,12 +303,21 @@ class FillPacedController(EhilController):
         self.stop_fill = self.retreat_fill if goal >= 1.0 else max(goal - self.overshoot, 0.0)
         self.pour = Pour()
         self.free_tilt_back = False
+        self.tilt_top = None
 
     def _move(self, omega: float, rules: list) -> float:
         """M(.)'s theta clamp, except that with rule tilt_back a cup tilting back (omega < 0) while
         slowing down or leaving is not held at the phase's lowest demonstrated tilt: it may go on
-        down to upright."""
+        down to upright; and with rule tilt_on an approaching or pouring cup may tilt on above the
+        phase's highest demonstrated tilt, up to the tilt the rule allows."""
         lo, hi = self.limits.theta_range(self.phase, self.theta)
+        if self.tilt_top is not None and self.phase in (0, 1) and hi < self.tilt_top:
+            want = self.theta + omega * self.dt
+            theta = clamp(want, lo, self.tilt_top)
+            if theta != want:
+                rules.append(f"theta clamped to [{lo:.3f}, {self.tilt_top:.3f}] rad (tilt_on)")
+            self.theta = theta
+            return theta
         if self.free_tilt_back and self.phase in (2, 3) and omega < 0.0 and self.theta + omega * self.dt < lo:
             theta = max(self.theta + omega * self.dt, 0.0)
             lowest = self.limits.theta_bounds[int(self.phase)][0]
@@ -327,7 +336,7 @@ class FillPacedController(EhilController):
                     self.stop_fill, self.overshoot, self.n, self.limits, self.dt)
         for rule in self.rules:
             rule.apply(step, self.pour)
-        self.phase, self.free_tilt_back = step.phase, step.free_tilt_back
+        self.phase, self.free_tilt_back, self.tilt_top = step.phase, step.free_tilt_back, step.tilt_top
         d = super().decide(step.phase_probs, step.state_probs, step.omega_model)
         self.pour.slowing_steps += int(d.phase == 2)
         d.fill = f

@@ -473,7 +473,7 @@ class FillPacedEhil(Ehil):
 
     One class, many presets: ``conf/method/<name>.yaml`` names the fill network and lists the rules
     with every setting (``docs/fill_controller.md`` tells what each fixed). The shipped method is
-    the preset ``ehil_fill_seven_rules``."""
+    the preset ``ehil_fill_tilt_on``."""
 
     uses_lambda = True
     controller_class = FillPacedController

@@ -35,6 +35,8 @@ class Pour:
     band: list = field(default_factory=list)  # (step, reading) of the readings within the reckoned stop's band
     fill_run: int = 0  # consecutive frames read at or above the stop (the fill stop's count)
     slowing_steps: int = 0  # steps decided in slowing down (the onset's count)
+    top_phase: int = -1  # the phase whose highest demonstrated tilt the cup is held at (tilt_on)
+    top_steps: int = 0  # steps held there (tilt_on's count)
 
 
 @dataclass
@@ -58,6 +60,7 @@ class Step:
     rate: float | None = None  # the fill's rate per step along the band's line (reckoned_stop)
     fill_now: float | None = None  # the fill: reckoned above the band, read below (reckoned_stop)
     free_tilt_back: bool = False  # slowing down and leaving may tilt back below the phase's range (tilt_back)
+    tilt_top: float | None = None  # approaching or pouring may tilt up to this, above the phase's range (tilt_on)
 
     @property
     def pouring_read(self) -> bool:
@@ -377,8 +380,43 @@ class TiltBack(Rule):
         step.free_tilt_back = True
 
 
+@dataclass(frozen=True)
+class TiltOn(Rule):
+    """Approaching or pouring, once the cup has been held at the phase's highest demonstrated tilt
+    for ``frames`` steps, it may tilt on: approaching up to the pouring phase's highest demonstrated
+    tilt, pouring up to the wrist's limit. M(.) bounds each phase by the tilts the demonstrators
+    reached in it (approaching 1.205 rad, pouring 1.440), but a source holding less drink than
+    theirs pours only further over, and gives less at each tilt: on drawn scenes whose source's
+    critical angle lies above approaching's bound the cup is held there, no drink leaves it, and the
+    pour never starts; where too little is left above pouring's bound the stream dies out before
+    the target is full. ``frames``: how long the cup stays at a bound first (a stream arriving there
+    is seen by F1 before the cup tilts on). The mirror of tilt_back."""
+
+    name: ClassVar[str] = "tilt_on"
+    frames: int = 12
+
+    def __post_init__(self):
+        object.__setattr__(self, "frames", _frames(self.name, "frames", self.frames))
+
+    def apply(self, step, pour):
+        if step.phase not in (0, 1):
+            return
+        top = step.limits.theta_bounds[int(step.phase)][1]
+        if step.theta < top - 1e-9 or pour.top_phase != step.phase:
+            pour.top_phase, pour.top_steps = step.phase, 0
+        if step.theta < top - 1e-9:
+            return
+        pour.top_steps += 1
+        if pour.top_steps >= self.frames:
+            above = step.limits.theta_bounds[1][1] if step.phase == 0 else step.limits.theta_max
+            step.tilt_top = max(top, above)
+            step.rules.append(f"{pour.top_steps} steps at phase {step.phase}'s highest tilt {top:.3f} rad: it may "
+                              f"tilt on up to {step.tilt_top:.3f} rad")
+
+
 RULES: dict[str, type[Rule]] = {r.name: r for r in (ReckonedStop, LeadStop, StallStop, HoldBackF1, StateFromFill,
-                                                    ThinStream, FastStream, FillStop, SlowingOnset, TiltBack)}
+                                                    ThinStream, FastStream, FillStop, SlowingOnset, TiltBack,
+                                                    TiltOn)}
 
 
 # A rule -> the rule that must run before it, and why: build_rules refuses a list without it, and a
