@@ -494,6 +494,11 @@ evaluate:
       kind: drink
       k1: 2
       k2: 3
+    steep_source:
+      first: 1260
+      last: 1999
+      above_rad: 1.19
+      pours: 2
   lambda_ablation:
     lambdas:
     - 0.0

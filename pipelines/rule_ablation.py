@@ -1,9 +1,10 @@
 """DVC stage `rule_ablation` (the laboratory's, research/dvc.yaml): the fewest rules that pour.
 The method (evaluate.rule_ablation.method, the shipped preset) with each of its rules left out in
 turn, every variant on the same trials of the design draw, beside the method and the paper's EHIL,
-and on the same scenes started part-full (evaluate.rule_ablation.part_full: Table IV's situations);
-what leaving each rule out costs on each kind of pour, with its paired 95 % interval, and whether
-to keep it (a cost beyond its interval on either)."""
+on the same scenes started part-full (evaluate.rule_ablation.part_full: Table IV's situations), and
+on other design scenes whose source pours only far over (evaluate.rule_ablation.steep_source); what
+leaving each rule out costs on each kind of pour, with its paired 95 % interval, and whether to
+keep it (a cost beyond its interval on any)."""
 
 import sys
 from pathlib import Path
@@ -12,8 +13,8 @@ from omegaconf import OmegaConf
 
 from ehil.config import load_params, paths
 from ehil.evaluation.online import drawn_scene_ids, evaluate_models, plan_trials, rate, summarise
-from ehil.evaluation.rule_ablation import (PART_FULL, ablation_table, leave_one_out, part_full_trials, plot_ablation,
-                                           rule_costs, verdicts)
+from ehil.evaluation.rule_ablation import (PART_FULL, STEEP, ablation_table, leave_one_out, part_full_trials,
+                                           plot_ablation, rule_costs, steep_source_trials, verdicts)
 from ehil.policy.methods import configure, networks_of
 from ehil.tracking import digest_files, publish
 from ehil.vocabulary import model_path
@@ -21,7 +22,7 @@ from ehil.vocabulary import model_path
 # metrics/rule_ablation.json (`dvc metrics show metrics/rule_ablation.json`); per scene and failures in
 # breakdowns/rule_ablation.json.
 HEADLINE = ("methods.*.rate", "rules.*.rate", "rules.*.cost.drop", "rules.*.keep", "part_full.rules.*.cost.drop",
-            "keep.*")
+            "steep_source.rules.*.cost.drop", "keep.*")
 
 
 def main() -> None:
@@ -38,17 +39,21 @@ def main() -> None:
     n_states = int(cfg.data.label.n_states)
     trials = plan_trials(ev, n_states, suites=("drawn",), methods=methods)
     trials += part_full_trials(a.part_full, drawn_scene_ids(ev.drawn), int(ev.seed), methods, n_states)
+    trials += steep_source_trials(a.steep_source, str(a.draw), int(ev.seed), methods)
     out = Path(a.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     records, _, files = evaluate_models(cfg, p["models"], p["labels"], trials, methods)
     records.to_csv(out / "trials.csv", index=False)
-    drawn, part = summarise(records)["drawn"], records[records.suite == PART_FULL]
+    drawn, part, steep = summarise(records)["drawn"], records[records.suite == PART_FULL], records[records.suite == STEEP]
     summary = {"draw": str(a.draw), "scenes": int(a.scenes), "trials_per_scene": int(a.trials_per_scene),
                "methods": {m: drawn[m]["overall"] for m in (str(a.method), *map(str, a.beside))},
                "rules": rule_costs(records[records.suite == "drawn"], str(a.method), variants),
                PART_FULL: {"situations": OmegaConf.to_container(a.part_full),
                            "methods": {m: rate(part[part.method == m]) for m in (str(a.method), *map(str, a.beside))},
                            "rules": rule_costs(part, str(a.method), variants)},
+               STEEP: {**OmegaConf.to_container(a.steep_source), "scenes": sorted(int(x) for x in set(steep.scene)),
+                       "methods": {m: rate(steep[steep.method == m]) for m in (str(a.method), *map(str, a.beside))},
+                       "rules": rule_costs(steep, str(a.method), variants)},
                "per_scene": {m: drawn[m]["per_scene"] for m in methods}, "failures": {m: drawn[m]["failures"] for m in methods},
                "bundle_files_sha256": files}
     summary["keep"] = verdicts(summary)

@@ -248,6 +248,9 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
     assert set(part.scene) == {1000} and set(part.case) == {"A2", "A3", "B23"} and len(part) == 3 * len(drawn)
     assert part.seed.nunique() == 3 and not set(part.seed) & set(drawn.seed)
     assert all(r["trials"] == 3 for r in rules["part_full"]["rules"].values()) and set(rules["keep"]) == set(shipped)
+    steep = ablated[ablated.suite == "steep_source"]  # design scenes whose source pours only above 1.19 rad
+    assert set(steep.scene) == set(rules["steep_source"]["scenes"]) == {1285} and len(steep) == len(drawn)
+    assert all(r["trials"] == 1 for r in rules["steep_source"]["rules"].values())
     assert not set(ablated.seed) & set(pd.read_csv(proj / "data/online/trials.csv").seed)
     # the design screen: the shipped method, the candidates and the paper's EHIL on both design draws
     screen = json.loads((proj / "breakdowns/design_screen.json").read_text())

@@ -9,8 +9,9 @@ from omegaconf import OmegaConf
 
 from ehil.config import compose
 from ehil.evaluation.online import drawn_scene_ids, plan_trials
-from ehil.evaluation.rule_ablation import (PART_FULL, ablation_table, leave_one_out, paired_difference,
-                                           part_full_trials, rule_costs, verdicts)
+from ehil.evaluation.rule_ablation import (PART_FULL, STEEP, ablation_table, leave_one_out, paired_difference,
+                                           part_full_trials, rule_costs, source_critical_angle, steep_source_trials,
+                                           verdicts)
 from ehil.policy import methods
 from ehil.policy.methods import get_method
 from ehil.rollout.trial import mid_state_ml
@@ -88,6 +89,16 @@ def test_a_rule_is_kept_only_where_leaving_it_out_costs_more_than_its_interval()
     assert len(both) == 2 * len(table) and set(both.pours) == {"from empty", "part-full"}
     tilt = both[both.left_out == "tilt_back"].set_index("pours")
     assert tilt.keep.to_dict() == {"from empty": "drop", "part-full": "keep"} and set(tilt.verdict) == {"keep"}
+    # Steep sources: a rule that only they ask for (thin_stream here) is kept too, and the table has their rows
+    steep = records.assign(case="design", success=True)
+    steep.loc[steep.method == variants["thin_stream"][0].name, "success"] = np.arange(len(trials)) % 2 == 0
+    summary[STEEP] = {"methods": summary["methods"], "rules": rule_costs(steep, "ehil_fill_ends_pour", variants)}
+    keep = verdicts(summary)
+    assert keep["thin_stream"] and keep["tilt_back"] and keep["fill_stop"] and sum(keep.values()) == 3
+    three = ablation_table(summary)
+    assert len(three) == 3 * len(table) and list(three.pours.unique()) == ["from empty", "part-full", "steep source"]
+    thin = three[three.left_out == "thin_stream"].set_index("pours")
+    assert thin.keep.to_dict() == {"from empty": "drop", "part-full": "drop", "steep source": "keep"}
     missing = records[~((records.method == variants["tilt_back"][0].name) & (records.scene == 2000))]
     with pytest.raises(ValueError, match="rule tilt_back: ehil_fill_ends_pour_without_tilt_back did not run"):
         rule_costs(missing, "ehil_fill_ends_pour", variants)
@@ -125,3 +136,41 @@ def test_pours_that_start_part_full_are_table_ivs_situations_on_the_design_scene
 def test_a_part_full_situation_that_says_too_little_is_refused(situations, message):
     with pytest.raises(ValueError, match=message):
         part_full_trials(OmegaConf.create(situations), [1000], 50000, ["ehil"], 5)
+
+
+def test_a_sources_critical_angle_is_the_worlds_and_a_catalogue_scene_has_none():
+    from ehil.sim.world import PouringWorld
+
+    w = PouringWorld(render=False)
+    for scene in (1001, 1285, 1764):
+        w.reset(scene, seed=7)
+        assert source_critical_angle(scene) == pytest.approx(w.cup.critical_angle(w.source), abs=1e-12)
+    with pytest.raises(ValueError, match="scene 17: its source's fill is the world's draw per trial"):
+        source_critical_angle(17)
+
+
+def test_steep_sources_are_design_scenes_that_pour_only_far_over_on_seeds_of_their_own():
+    cfg = compose()
+    a, n = cfg.evaluate.rule_ablation, int(cfg.data.label.n_states)
+    methods = ["ehil_fill_ends_pour", "ehil"]
+    steep = steep_source_trials(a.steep_source, str(a.draw), int(cfg.evaluate.seed), methods)
+    scenes = sorted({t.scene for t in steep})
+    c = a.steep_source
+    assert scenes and all(int(c.first) <= s <= int(c.last) for s in scenes) and {t.suite for t in steep} == {STEEP}
+    assert all(source_critical_angle(s) > float(c.above_rad) for s in scenes)
+    assert not [s for s in range(int(c.first), int(c.last) + 1) if s not in scenes and source_critical_angle(s) > c.above_rad]
+    assert len(steep) == len(scenes) * int(c.pours) * len(methods)
+    for t in steep:  # every method on the same trials
+        assert sum(u.scene == t.scene and u.seed == t.seed for u in steep) == len(methods)
+    # no seed of the draw's pours from empty or part-full, of any suite, or of the rounds' scenes
+    ev = OmegaConf.merge(cfg.evaluate, {"drawn": {"draw": a.draw, "scenes": a.scenes, "trials_per_scene": a.trials_per_scene}})
+    first = drawn_scene_ids(ev.drawn)
+    others = plan_trials(ev, n, suites=("drawn",), methods=methods) + plan_trials(cfg.evaluate, n, methods=methods)
+    others += part_full_trials(a.part_full, first, int(ev.seed), methods, n)
+    assert not {t.seed for t in steep} & {t.seed for t in others} and not set(scenes) & set(first)
+    r = cfg.laboratory.drawn_fill_round.rollouts.scenes
+    assert min(scenes) >= int(r.first) + int(r.count)  # no round of aggregation pours them
+    for bad, message in (({"first": 990}, "must lie in the design draw's band 1000-1999"), ({"pours": 0}, "pours in 1-49"),
+                         ({"above_rad": 1.5}, "no scene in 1260-1999 has a source")):
+        with pytest.raises(ValueError, match=message):
+            steep_source_trials(OmegaConf.merge(c, bad), "design", 0, methods)

@@ -49,6 +49,10 @@ rule_ablation:  # the laboratory's stage rule_ablation (research/dvc.yaml): each
     - {case: A2, initial_state: 2}  # Situation A: the target starts in the middle of state 2
     - {case: A3, initial_state: 3}
     - {case: B23, kind: drink, k1: 2, k2: 3}  # Situation B: at state 2, drink lifts the level to state 3
+  # other design scenes, whose source holds so little drink that it starts to pour only above 1.19 rad (approaching's
+  # highest demonstrated tilt is 1.205): the draw's first scenes hold none, and tilt_on is for them (fill_controller.md,
+  # "A source that pours only further over"). 1260-1999: no round of aggregation pours them. 61 scenes, 2 pours each.
+  steep_source: {first: 1260, last: 1999, above_rad: 1.19, pours: 2}
 lambda_ablation:  # closed-loop success against lambda (EHIL), in the laboratory's stage ablation
   lambdas: [0.0, 0.1, 0.2, 0.3, 0.4]
   scenes: [21, 22, 23, 24]

@@ -86,6 +86,7 @@ evaluate:
   rule_ablation:
     scenes: 1
     trials_per_scene: 1
+    steep_source: {last: 1285, pours: 1}
 explain:
   prediction:
     rehearsals: 3

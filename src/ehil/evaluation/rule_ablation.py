@@ -3,8 +3,10 @@ out in turn, every variant on the same trials of the design draw (scenes develop
 never the report draw's), beside the method itself and the paper's EHIL. The draw pours into
 empty containers; the same scenes also start pours part-full, in Table IV's situations
 (``part_full_trials``), where a rule may earn its place that pours from empty never ask for
-(``tilt_back`` did). A rule is kept only where leaving it out costs more than its interval (the
-paired 95 % interval of the drop in success excludes zero) on either kind of pour."""
+(``tilt_back`` did); and other design scenes whose source holds so little drink that it pours only
+above approaching's highest demonstrated tilt (``steep_source_trials``), which the draw's first
+scenes lack and ``tilt_on`` is for. A rule is kept only where leaving it out costs more than its
+interval (the paired 95 % interval of the drop in success excludes zero) on any kind of pour."""
 
 from __future__ import annotations
 
@@ -14,9 +16,15 @@ import pandas as pd
 from ehil.evaluation.online import METHOD_COLORS, rate, situation_trial
 from ehil.policy.methods import FillPacedEhil, get_method, use
 from ehil.policy.rules import NEEDS
+from ehil.rollout.trial import Trial
+from ehil.sim.scenes import get_scene
+from ehil.sim.world import SourceCup
+from ehil.vocabulary.scenes import draws
 
 WITHOUT = "_without_"  # a variant's name: <method>_without_<rule>
 PART_FULL = "part_full"  # the suite of the design scenes' pours that start part-full
+STEEP = "steep_source"  # the suite of the design scenes whose source pours only far over
+KINDS = {"from empty": None, "part-full": PART_FULL, "steep source": STEEP}  # a kind of pour -> its summary's key
 # world seeds seed + 100 s + 50 + j for situation j: the adaptability suite's offsets, which no pour from empty uses
 FIRST_OFFSET, LAST_OFFSET = 50, 79
 
@@ -54,6 +62,36 @@ def part_full_trials(situations, scenes, base_seed: int, methods, n_states: int)
             for scene in scenes for j, c in enumerate(situations) for m in methods]
 
 
+def source_critical_angle(scene: int) -> float:
+    """The tilt (rad) at which a drawn scene's source cup, filled as the world fills it (the scene's
+    ``source_ratio`` times the target's capacity, at most 0.92 of the cup: ``PouringWorld.reset``),
+    starts to pour."""
+    s = get_scene(int(scene))
+    if s.source_ratio is None:
+        raise ValueError(f"scene {scene}: its source's fill is the world's draw per trial (a catalogue scene or a draw "
+                         "within the catalogue), not the scene's")
+    cup = SourceCup()
+    return cup.critical_angle(min(s.container.capacity * s.source_ratio, 0.92 * cup.capacity))
+
+
+def steep_source_trials(c, draw: str, base_seed: int, methods) -> list:
+    """``c.pours`` pours from empty on each scene of the design draw from ``c.first`` to ``c.last``
+    whose source starts to pour only above ``c.above_rad`` (``source_critical_angle``), every method on
+    the same trials, on world seeds ``base_seed + 100 scene + i`` (the draw's own). The draw's first
+    scenes hold no such source, so a rule for it would earn its place on no other trial."""
+    band = draws()[str(draw)]
+    first, last, pours, above = int(c.first), int(c.last), int(c.pours), float(c.above_rad)
+    if not (band.start <= first <= last < band.stop) or not 0 < pours <= 49:
+        raise ValueError(f"evaluate.rule_ablation.steep_source: scenes {first}-{last} and {pours} pours; the scenes must "
+                         f"lie in the {draw} draw's band {band.start}-{band.stop - 1} and pours in 1-49 (world seeds "
+                         f"+0..+49 of each scene)")
+    scenes = [s for s in range(first, last + 1) if source_critical_angle(s) > above]
+    if not scenes:
+        raise ValueError(f"evaluate.rule_ablation.steep_source: no scene in {first}-{last} has a source that starts to "
+                         f"pour above {above} rad")
+    return [Trial(STEEP, str(draw), s, base_seed + 100 * s + i, m) for s in scenes for i in range(pours) for m in methods]
+
+
 def paired_difference(a: np.ndarray, b: np.ndarray, resamples: int = 4000, seed: int = 0) -> dict:
     """The drop in success from ``a`` to ``b`` (0/1 outcomes of the same trials, in the same order)
     with a 95 % percentile interval from a seeded paired bootstrap over the trials."""
@@ -86,18 +124,20 @@ def rule_costs(records: pd.DataFrame, method: str, variants: dict) -> dict:
 
 def verdicts(summary: dict) -> dict[str, bool]:
     """Rule -> keep it: leaving it out costs more than its interval on pours from empty
-    (``rules``) or on pours that start part-full (``part_full.rules``, where they ran)."""
-    part = summary.get(PART_FULL, {}).get("rules", {})
-    return {rule: bool(r["keep"] or part.get(rule, {}).get("keep", False)) for rule, r in summary["rules"].items()}
+    (``rules``), on pours that start part-full (``part_full.rules``) or on steep sources
+    (``steep_source.rules``), where they ran."""
+    others = [summary.get(k, {}).get("rules", {}) for k in KINDS.values() if k]
+    return {rule: bool(r["keep"] or any(o.get(rule, {}).get("keep", False) for o in others))
+            for rule, r in summary["rules"].items()}
 
 
 def ablation_table(summary: dict) -> pd.DataFrame:
-    """One row per kind of pour (``pours``: from empty, part-full) and method (the shipped one, each
+    """One row per kind of pour (``pours``: from empty, part-full, steep source) and method (the shipped one, each
     variant, the paper's EHIL): rate, n, interval; for a variant the cost of its rule on those pours,
     whether that alone keeps it (``keep``) and the rule's verdict on both (``verdict``; DVC plot,
     the note's table)."""
     rows, verdict = [], verdicts(summary)
-    sets = [("from empty", summary)] + ([("part-full", summary[PART_FULL])] if PART_FULL in summary else [])
+    sets = [(kind, summary if key is None else summary[key]) for kind, key in KINDS.items() if key is None or key in summary]
     for pours, d in sets:
         for name, r in d["methods"].items():
             rows.append({"pours": pours, "method": name, "left_out": "", "successes": r["successes"],
