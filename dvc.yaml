@@ -320,6 +320,7 @@ stages:
       - ${train.out_dir}/fill_dagger2
       - ${train.out_dir}/fill_dagger3
       - ${train.out_dir}/fill_dagger4
+      - ${train.out_dir}/fill_dagger5
       - ${data.target_view.out_dir}
     params:
       - train.frame_stride  # train accuracy is over the frames trained on
@@ -408,6 +409,7 @@ stages:
       '2': {stage: aggregate_fill2, network: fill_dagger2, init: fill_dagger, preset: ehil_fill_reckon, rollouts: data/fill_rollouts2}
       '3': {stage: aggregate_fill3, network: fill_dagger3, init: fill_dagger2, preset: ehil_fill_lead, rollouts: data/fill_rollouts3}
       '4': {stage: aggregate_fill4, network: fill_dagger4, init: fill_dagger3, preset: ehil_fill_ends_pour_dagger3, rollouts: data/fill_rollouts4}
+      '5': {stage: aggregate_fill5, network: fill_dagger5, init: fill_dagger4, preset: ehil_fill_tilt_on_dagger4, rollouts: data/fill_rollouts5}
     do:
       cmd: python pipelines/aggregate_fill.py ${item.stage}
       deps:
@@ -470,6 +472,7 @@ stages:
       '2': {network: fill_dagger2, init: fill_dagger, rollouts: data/fill_rollouts2}
       '3': {network: fill_dagger3, init: fill_dagger2, rollouts: data/fill_rollouts3}
       '4': {network: fill_dagger4, init: fill_dagger3, rollouts: data/fill_rollouts4}
+      '5': {network: fill_dagger5, init: fill_dagger4, rollouts: data/fill_rollouts5}
     do:
       cmd: python pipelines/train_fill_dagger.py ${item.network}
       deps:
@@ -548,6 +551,7 @@ stages:
       - ${train.out_dir}/fill_dagger2
       - ${train.out_dir}/fill_dagger3
       - ${train.out_dir}/fill_dagger4
+      - ${train.out_dir}/fill_dagger5
       - ${train.out_dir}/lambda.json
     params:
       - method  # the shipped method's rules (conf/method/ehil_fill_tilt_on.yaml, as composed)
@@ -603,6 +607,7 @@ stages:
       - ${train.out_dir}/fill_dagger2
       - ${train.out_dir}/fill_dagger3
       - ${train.out_dir}/fill_dagger4
+      - ${train.out_dir}/fill_dagger5
       - ${train.out_dir}/lambda.json
       - breakdowns/tune_lambda.json
       - breakdowns/offline.json

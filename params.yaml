@@ -165,6 +165,7 @@ train:
     fill_dagger2: 2
     fill_dagger3: 2
     fill_dagger4: 2
+    fill_dagger5: 2
   bc_horizon_s: 0.4
   action_phases:
   - 1
@@ -336,6 +337,122 @@ train:
         sigma:
         - 0.0
         - 12.0
+  fill_dagger5:
+    init_from: fill_dagger4
+    lr: 0.0001
+    earlier_rollouts:
+    - data/fill_rollouts
+    - data/fill_rollouts2
+    - data/fill_rollouts3
+    - data/fill_rollouts4
+    rollouts:
+      out_dir: data/fill_rollouts5
+      method: ehil_fill_tilt_on_dagger4
+      scenes:
+      - 1040
+      - 1044
+      - 1046
+      - 1047
+      - 1051
+      - 1053
+      - 1054
+      - 1060
+      - 1067
+      - 1068
+      - 1070
+      - 1079
+      - 1084
+      - 1088
+      - 1089
+      - 1090
+      - 1095
+      - 1097
+      - 1099
+      - 1269
+      - 1270
+      - 1274
+      - 1279
+      - 1281
+      - 1284
+      - 1291
+      - 1294
+      - 1297
+      - 1299
+      - 1307
+      - 1312
+      - 1314
+      - 1318
+      - 1322
+      - 1323
+      - 1326
+      - 1330
+      - 1332
+      - 1334
+      - 1336
+      - 1340
+      - 1347
+      - 1351
+      - 1362
+      - 1364
+      - 1365
+      - 1373
+      - 1374
+      - 1375
+      - 1376
+      - 1381
+      - 1383
+      - 1389
+      - 1393
+      - 1394
+      - 1395
+      - 1400
+      - 1402
+      - 1405
+      - 1408
+      - 1413
+      - 1416
+      - 1421
+      - 1425
+      - 1430
+      - 1431
+      - 1435
+      - 1437
+      - 1441
+      - 1448
+      - 1449
+      - 1452
+      - 1456
+      - 1463
+      - 1464
+      - 1465
+      - 1466
+      - 1469
+      - 1470
+      - 1480
+      trials_per_scene: 2
+      seed_offset: 900
+      keep_stride: 4
+      keep_above: 0.8
+      situations:
+      - empty
+      - initial
+    augment:
+      camera:
+        rotate_deg: 5
+        zoom:
+        - 0.85
+        - 1.05
+        shift: 0.15
+      jpeg:
+        p: 0.5
+        quality:
+        - 20
+        - 90
+      noise:
+        p: 0.5
+        sigma:
+        - 0.0
+        - 12.0
 trainer:
   _target_: lightning.Trainer
   accelerator: cpu
@@ -351,7 +468,7 @@ trainer:
 method:
   name: ehil_fill_tilt_on
   algorithm: fill_paced_ehil
-  fill_network: fill_dagger4
+  fill_network: fill_dagger5
   rules:
     reckoned_stop:
       frames: 25
@@ -631,17 +748,94 @@ laboratory:
     trials_per_scene: 4
   drawn_fill_round:
     out_dir: data/drawn_fill_round
-    network: fill_dagger4
+    network: fill_dagger5
     rollouts:
       scenes:
-        draw: design
-        first: 1180
-        count: 80
+      - 1487
+      - 1488
+      - 1489
+      - 1490
+      - 1498
+      - 1500
+      - 1502
+      - 1503
+      - 1509
+      - 1511
+      - 1515
+      - 1520
+      - 1525
+      - 1526
+      - 1527
+      - 1530
+      - 1531
+      - 1532
+      - 1536
+      - 1540
+      - 1542
+      - 1545
+      - 1552
+      - 1553
+      - 1559
+      - 1561
+      - 1565
+      - 1567
+      - 1568
+      - 1572
+      - 1577
+      - 1579
+      - 1580
+      - 1596
+      - 1597
+      - 1601
+      - 1608
+      - 1612
+      - 1616
+      - 1617
+      - 1621
+      - 1624
+      - 1626
+      - 1628
+      - 1631
+      - 1632
+      - 1634
+      - 1636
+      - 1638
+      - 1639
+      - 1641
+      - 1642
+      - 1644
+      - 1650
+      - 1651
+      - 1661
+      - 1665
+      - 1666
+      - 1676
+      - 1677
+      - 1681
+      - 1684
+      - 1693
+      - 1694
+      - 1696
+      - 1700
+      - 1704
+      - 1706
+      - 1708
+      - 1713
+      - 1715
+      - 1717
+      - 1726
+      - 1728
+      - 1734
+      - 1744
+      - 1745
+      - 1749
+      - 1754
+      - 1758
       trials_per_scene: 2
       situations:
       - empty
       - initial
-      seed_offset: 900
+      seed_offset: 975
       keep_stride: 4
       keep_above: 0.8
     epochs: 2

@@ -5,7 +5,7 @@ ehil_fill_stop; round 2: ehil_fill_reckon on round 1's network; round 3: ehil_fi
 of the design draw (ehil_fill_ends_pour_dagger3). The target's view of every state it visits
 (every 4th step, and every step at least 80 % full) is kept with the target's true fill, which a
 scale reads on a rig (train.<network>.rollouts). Stages train_fill_dagger@1 to @4 train on them.
-``python pipelines/aggregate_fill.py [aggregate_fill2|aggregate_fill3|aggregate_fill4] [overrides...]``."""
+``python pipelines/aggregate_fill.py [aggregate_fill2|...|aggregate_fill5] [overrides...]``."""
 
 import sys
 

@@ -145,6 +145,7 @@ stages:
       - ${train.out_dir}/fill_dagger2
       - ${train.out_dir}/fill_dagger3
       - ${train.out_dir}/fill_dagger4
+      - ${train.out_dir}/fill_dagger5
       - ${train.out_dir}/lambda.json
     params:
       - method  # the shipped method's rules (conf/method/ehil_fill_tilt_on.yaml, as composed)
@@ -206,7 +207,7 @@ stages:
       - ${train.out_dir}/phase
       - ${train.out_dir}/state
       - ${train.out_dir}/action
-      - ${train.out_dir}/fill_dagger4  # the shipped preset's fill network
+      - ${train.out_dir}/fill_dagger5  # the shipped preset's fill network
       - ${train.out_dir}/lambda.json
     params:
       - method  # the shipped method's rules (conf/method/ehil_fill_tilt_on.yaml, as composed)
@@ -265,7 +266,8 @@ stages:
       - ${train.out_dir}/phase
       - ${train.out_dir}/state
       - ${train.out_dir}/action
-      - ${train.out_dir}/fill_dagger4  # the shipped preset's and the candidates' fill network
+      - ${train.out_dir}/fill_dagger4  # the candidates' fill network
+      - ${train.out_dir}/fill_dagger5  # the shipped preset's
       - ${train.out_dir}/lambda.json
     params:
       - method
@@ -397,6 +399,7 @@ stages:
       - ${train.fill_dagger2.rollouts.out_dir}
       - ${train.fill_dagger3.rollouts.out_dir}
       - ${train.fill_dagger4.rollouts.out_dir}
+      - ${train.fill_dagger5.rollouts.out_dir}
     params:
       - method  # the shipped method: its pours are the round's, and it runs with both networks
       - seed

@@ -31,7 +31,7 @@ def test_the_product_ships_three_methods_and_the_laboratory_ablates_every_one():
     ablation = cfg["evaluate"]["ablation"]
     assert ablation["methods"] is None and "lambda" in ablation["suites"]  # null: every method known
     methods = known_methods(ROOT / "conf")
-    assert methods[:2] == ["ehil", "bc"] and set(cfg["deploy"]["methods"]) < set(methods) and len(methods) == 19
+    assert methods[:2] == ["ehil", "bc"] and set(cfg["deploy"]["methods"]) < set(methods) and len(methods) == 20
 
 
 def test_load_params_applies_dotted_overrides(tmp_path):
@@ -118,7 +118,7 @@ def test_the_rounds_of_aggregation_are_written_once_and_agree_with_the_config():
     stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
     cfg = OmegaConf.to_container(compose(config_dir=ROOT / "conf").train, resolve=True)
     rounds, trainings = stages["aggregate_fill"]["foreach"], stages["train_fill_dagger"]["foreach"]
-    assert list(rounds) == list(trainings) == ["1", "2", "3", "4"]
+    assert list(rounds) == list(trainings) == ["1", "2", "3", "4", "5"]
     for k, r in rounds.items():
         node = cfg[r["network"]]
         assert r["stage"] == "aggregate_fill" + ("" if k == "1" else k)

@@ -10,6 +10,8 @@ from ehil.config import compose
 from ehil.evaluation.aggregate import plan_rollouts, round_scenes
 from ehil.evaluation.drawn_round import copy_networks, round_config
 from ehil.evaluation.online import plan_trials
+from ehil.evaluation.rule_ablation import steep_source_trials
+from ehil.sim.scenes import get_scene
 from ehil.vocabulary import lambda_path, model_path
 from ehil.vocabulary.scenes import draws
 
@@ -41,37 +43,52 @@ def round_trials(cfg, r, round_number):
 def test_no_drawn_rollout_shares_a_world_seed_with_a_design_or_report_trial_or_another_round():
     cfg = compose()
     product = round_trials(cfg, cfg.train.fill_dagger4.rollouts, 4)  # stage aggregate_fill4
-    lab = round_trials(cfg, cfg.laboratory.drawn_fill_round.rollouts, 5)  # stage drawn_fill_round, on round 4
-    assert {t.case for t in product} == {"round4", "round4_initial"} and len(product) == 160
-    assert not {t.scene for t in product} & {t.scene for t in lab}
+    fifth = round_trials(cfg, cfg.train.fill_dagger5.rollouts, 5)  # stage aggregate_fill5, in drawn bowls
+    lab = round_trials(cfg, cfg.laboratory.drawn_fill_round.rollouts, 6)  # stage drawn_fill_round, on round 5
+    assert {t.case for t in product} == {"round4", "round4_initial"} and len(product) == 160 and len(fifth) == 160
+    assert {get_scene(t.scene).shape for t in fifth} == {get_scene(t.scene).shape for t in lab} == {"bowl"}
+    assert not {t.scene for t in product} & {t.scene for t in lab} and not {t.scene for t in fifth} & {t.scene for t in lab}
+    assert not {t.scene for t in product} & {t.scene for t in fifth}
     n = int(cfg.data.label.n_states)
     seeds = set()
     for draw, extra in (("design", {"scenes": cfg.evaluate.rule_ablation.scenes,
                                     "trials_per_scene": cfg.evaluate.rule_ablation.trials_per_scene}), ("report", {})):
         ev = OmegaConf.merge(cfg.evaluate, {"drawn": {"draw": draw, **extra}})
         seeds |= {t.seed for t in plan_trials(ev, n, suites=("drawn",), methods=["ehil_fill_ends_pour"])}
-    assert len(seeds) == 320 and not seeds & {t.seed for t in product} and not seeds & {t.seed for t in lab}
-    assert not {t.seed for t in product} & {t.seed for t in lab}
+    a = cfg.evaluate.rule_ablation  # and the design trials of sources that pour only far over, which no round pours
+    steep = steep_source_trials(a.steep_source, str(a.draw), int(cfg.evaluate.seed), ["ehil_fill_ends_pour"])
+    assert not {t.scene for t in steep} & {t.scene for r in (product, fifth, lab) for t in r}
+    seeds |= {t.seed for t in steep}
+    assert len(seeds) == 320 + len(steep)
+    for rollouts in (product, fifth, lab):
+        assert not seeds & {t.seed for t in rollouts}
+    assert not {t.seed for t in product} & {t.seed for t in lab} and not {t.seed for t in fifth} & {t.seed for t in lab}
+    # round 5's scene 1099 has round 4's scene 1100's world seeds (another scene: the same nuisances), and no other
+    assert {t.seed for t in product} & {t.seed for t in fifth} == {100 * 1099 + 900, 100 * 1099 + 901}
 
 
 def test_the_round_trains_the_shipped_network_from_its_weights_on_every_rounds_frames(tmp_path):
     cfg = compose()
     lab = cfg.laboratory.drawn_fill_round
-    rc = round_config(cfg, lab, "ehil_fill_ends_pour", tmp_path / "models", tmp_path / "rollouts", tmp_path / "ckpt")
-    d = rc.train.fill_dagger4
-    assert d.init_from == "fill_dagger4" and d.lr == lab.lr and rc.train.epochs.fill_dagger4 == lab.epochs
-    assert list(d.earlier_rollouts) == [cfg.train[n].rollouts.out_dir
-                                        for n in ("fill_dagger", "fill_dagger2", "fill_dagger3", "fill_dagger4")]
-    assert d.rollouts.out_dir == str(tmp_path / "rollouts") and d.rollouts.method == "ehil_fill_ends_pour"
-    assert list(d.rollouts.scenes) == list(range(1180, 1260)) and list(d.rollouts.situations) == ["empty", "initial"]
+    rc = round_config(cfg, lab, "ehil_fill_tilt_on", tmp_path / "models", tmp_path / "rollouts", tmp_path / "ckpt")
+    d = rc.train.fill_dagger5
+    assert d.init_from == "fill_dagger5" and d.lr == lab.lr and rc.train.epochs.fill_dagger5 == lab.epochs
+    assert list(d.earlier_rollouts) == [cfg.train[n].rollouts.out_dir for n in
+                                        ("fill_dagger", "fill_dagger2", "fill_dagger3", "fill_dagger4", "fill_dagger5")]
+    assert d.rollouts.out_dir == str(tmp_path / "rollouts") and d.rollouts.method == "ehil_fill_tilt_on"
+    assert list(d.rollouts.scenes) == list(lab.rollouts.scenes) and list(d.rollouts.situations) == ["empty", "initial"]
     assert rc.train.out_dir == str(tmp_path / "models") and rc.train.checkpoints_dir == str(tmp_path / "ckpt")
     assert d.augment == cfg.train.fill_dagger3.augment  # the rounds' own augmentation, camera pipeline included
-    assert cfg.train.fill_dagger4.init_from == "fill_dagger3"  # the product's config is left as it was
+    assert cfg.train.fill_dagger5.init_from == "fill_dagger4"  # the product's config is left as it was
     with pytest.raises(ValueError, match="laboratory.drawn_fill_round.network: 'fill'"):
-        round_config(cfg, OmegaConf.merge(lab, {"network": "fill"}), "ehil_fill_ends_pour", tmp_path, tmp_path, tmp_path)
-    again = OmegaConf.merge(lab, {"rollouts": {"scenes": {"first": 1150}}})  # round 4's scenes 1150-1179 again
+        round_config(cfg, OmegaConf.merge(lab, {"network": "fill"}), "ehil_fill_tilt_on", tmp_path, tmp_path, tmp_path)
+    again = lab.copy()
+    OmegaConf.update(again, "rollouts.scenes", {"draw": "design", "first": 1150, "count": 30}, merge=False)  # round 4's
     with pytest.raises(ValueError, match=r"scenes 1150-1179 are poured by the product's round \(train.fill_dagger4"):
-        round_config(cfg, again, "ehil_fill_ends_pour", tmp_path, tmp_path, tmp_path)
+        round_config(cfg, again, "ehil_fill_tilt_on", tmp_path, tmp_path, tmp_path)
+    bowls = OmegaConf.merge(lab, {"rollouts": {"scenes": [1040, 1044]}})  # round 5's
+    with pytest.raises(ValueError, match=r"scenes 1040-1044 are poured by the product's round \(train.fill_dagger5"):
+        round_config(cfg, bowls, "ehil_fill_tilt_on", tmp_path, tmp_path, tmp_path)
 
 
 def test_the_networks_are_copied_so_the_round_never_writes_the_products(tmp_path):

@@ -45,8 +45,9 @@ def test_the_config_names_each_round_after_the_one_before(smoke_cfg):
     from ehil.config import load_params
 
     for cfg in (smoke_cfg, load_params()):  # the smoke profile and the default params.yaml
-        r1, r2, r3, r4 = (cfg.train[n] for n in ("fill_dagger", "fill_dagger2", "fill_dagger3", "fill_dagger4"))
-        assert list(ROUNDS.values()) == ["fill_dagger", "fill_dagger2", "fill_dagger3", "fill_dagger4"]
+        r1, r2, r3, r4, r5 = (cfg.train[n] for n in ("fill_dagger", "fill_dagger2", "fill_dagger3", "fill_dagger4",
+                                                      "fill_dagger5"))
+        assert list(ROUNDS.values()) == ["fill_dagger", "fill_dagger2", "fill_dagger3", "fill_dagger4", "fill_dagger5"]
         assert list(r1.earlier_rollouts) == []  # the first round: none before it
         assert list(r2.earlier_rollouts) == [r1.rollouts.out_dir] and r2.rollouts.out_dir != r1.rollouts.out_dir
         assert list(r3.earlier_rollouts) == [r1.rollouts.out_dir, r2.rollouts.out_dir]
@@ -64,6 +65,11 @@ def test_the_config_names_each_round_after_the_one_before(smoke_cfg):
         assert {k: v for k, v in {**poured, "lead_stop": shipped["lead_stop"]}.items() if k != "stall_stop"} == shipped
         shipped = get_method("ehil_fill_ends_pour")
         assert shipped.fill_network == "fill_dagger4"
+        # Round 5 pours the shipped rules as they are, on round 4's network; the shipped method reads round 5's
+        assert list(r5.earlier_rollouts) == [r.rollouts.out_dir for r in (r1, r2, r3, r4)]
+        assert r5.init_from == "fill_dagger4" and get_method(r5.rollouts.method).networks[-1] == "fill_dagger4"
+        shipped, poured = get_method("ehil_fill_tilt_on"), get_method(r5.rollouts.method)
+        assert shipped.fill_network == "fill_dagger5" and poured.config()["rules"] == shipped.config()["rules"]
         for before, after in ((r1, r2), (r2, r3), (r3, r4)):
             assert after.rollouts.seed_offset >= before.rollouts.seed_offset + before.rollouts.trials_per_scene
 
@@ -245,11 +251,14 @@ def test_a_sweep_jobs_rounds_write_and_read_its_own_folders(smoke_cfg, tmp_path)
     rounds = job_rounds(smoke_cfg, tmp_path / "job")
     first, second = str(tmp_path / "job/fill_rollouts"), str(tmp_path / "job/fill_rollouts2")
     third, fourth = str(tmp_path / "job/fill_rollouts3"), str(tmp_path / "job/fill_rollouts4")
+    fifth = str(tmp_path / "job/fill_rollouts5")
     assert rounds == {"fill_dagger": {"rollouts": {"out_dir": first}},
                       "fill_dagger2": {"rollouts": {"out_dir": second}, "earlier_rollouts": [first]},
                       "fill_dagger3": {"rollouts": {"out_dir": third}, "earlier_rollouts": [first, second]},
-                      "fill_dagger4": {"rollouts": {"out_dir": fourth}, "earlier_rollouts": [first, second, third]}}
-    assert set(STEPS) == set(ROUNDS) == {"aggregate_fill", "aggregate_fill2", "aggregate_fill3", "aggregate_fill4"}
+                      "fill_dagger4": {"rollouts": {"out_dir": fourth}, "earlier_rollouts": [first, second, third]},
+                      "fill_dagger5": {"rollouts": {"out_dir": fifth}, "earlier_rollouts": [first, second, third, fourth]}}
+    assert set(STEPS) == set(ROUNDS) == {"aggregate_fill", "aggregate_fill2", "aggregate_fill3", "aggregate_fill4",
+                                         "aggregate_fill5"}
 
 
 def test_train_fill_dagger_refuses_a_network_that_is_not_a_fill_network(view_cfg):
@@ -314,7 +323,7 @@ def test_offline_evaluation_runs_each_network_once_however_many_variants_share_i
     kept = [m.name for m in distinct_predictions(methods)]
     # The first method of each fill network, in known_methods' order; the other presets predict the same column.
     assert kept == ["ehil", "bc", "ehil_target_view", "ehil_fill_stop", "ehil_fill_dagger", "ehil_fill_lead",
-                    "ehil_fill_ends_pour_dagger3", "ehil_fill_ends_pour"]
+                    "ehil_fill_ends_pour_dagger3", "ehil_fill_ends_pour", "ehil_fill_tilt_on"]
     # Every network is still run: the kept methods' networks are all the methods'.
     assert networks_of(kept) == networks_of(methods)
     assert [m.name for m in distinct_predictions(["ehil_fill_stream_tilt", "ehil"])] == ["ehil_fill_stream_tilt", "ehil"]

@@ -408,7 +408,8 @@ PRESETS = {
     "ehil_fill_kept_rules": ("fill_dagger4", ("reckoned_stop", "lead_stop", "hold_back_f1", "state_from_fill",
                                               "slowing_onset")),
     "ehil_fill_seven_rules": ("fill_dagger4", SEVEN),
-    "ehil_fill_tilt_on": ("fill_dagger4", SHIPPED),
+    "ehil_fill_tilt_on_dagger4": ("fill_dagger4", SHIPPED),
+    "ehil_fill_tilt_on": ("fill_dagger5", SHIPPED),
 }
 
 
@@ -448,9 +449,12 @@ def test_the_shipped_preset_differs_from_the_ones_before_by_the_settings_chosen_
     assert seven["fill_network"] == eight["fill_network"]
     assert seven["rules"] == {k: v for k, v in eight["rules"].items() if k != "thin_stream"}
     # The shipped rules are those seven and tilt_on, last
+    tilt_on = get_method("ehil_fill_tilt_on_dagger4").config()
+    assert tilt_on["fill_network"] == seven["fill_network"] and list(tilt_on["rules"])[-1] == "tilt_on"
+    assert tilt_on["rules"] == {**seven["rules"], "tilt_on": {"frames": 12}}
+    # The shipped method is those rules on round 5's network (drawn bowls)
     shipped = get_method("ehil_fill_tilt_on").config()
-    assert shipped["fill_network"] == seven["fill_network"] and list(shipped["rules"])[-1] == "tilt_on"
-    assert shipped["rules"] == {**seven["rules"], "tilt_on": {"frames": 12}}
+    assert shipped == {**tilt_on, "name": "ehil_fill_tilt_on", "fill_network": "fill_dagger5"}
     lead = get_method("ehil_fill_lead").config()["rules"]
     assert lead["lead_stop"] == {"lead_s": 0.28} and lead["stall_stop"]["above"] == 0.75
 

@@ -18,7 +18,8 @@ from ehil.tracking import read_metrics
 STAGES = ("episodes", "ingest", "ingest_target_view", "label", "train_phase", "train_state",
           "train_state_target", "train_fill", "train_action", "train_bc", "evaluate_offline", "tune_lambda", "aggregate_fill",
           "train_fill_dagger", "aggregate_fill2", "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3",
-          "aggregate_fill4", "train_fill_dagger4", "evaluate_online", "export", "explain")
+          "aggregate_fill4", "train_fill_dagger4", "aggregate_fill5", "train_fill_dagger5", "evaluate_online", "export",
+          "explain")
 RESEARCH = ("world_failure_modes", "ablation", "rule_ablation", "diagnose", "hierarchy_dagger", "train_act",
             "train_bc_long_horizon", "baselines", "bc_oracle_fill", "drawn_fill_round", "design_screen")  # the laboratory's, research/dvc.yaml
 METHOD_DOCUMENTS = ("success", "adaptability", "manipulability", "robustness")  # evaluate_online's figures per method
@@ -138,8 +139,8 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     bundle = load_bundle(proj / "bundle")
     assert bundle.manifest["lambda"] == tuning["lambda"]
     assert bundle.manifest["metrics"]["online"]["success"]["ehil"]["overall"]["trials"] == 2
-    # the bundle ships what its methods run: ehil_fill_tilt_on reads round 4's fill network on the target's view
-    assert set(bundle.manifest["files"]) == {f"{n}.onnx" for n in ("phase", "state", "action", "bc", "fill_dagger4")}
+    # the bundle ships what its methods run: ehil_fill_tilt_on reads round 5's fill network on the target's view
+    assert set(bundle.manifest["files"]) == {f"{n}.onnx" for n in ("phase", "state", "action", "bc", "fill_dagger5")}
     assert bundle.manifest["views"]["target"]["resize"] == [72, 50]
     # where the demonstrators slowed down (the label stage's) and the shipped preset's rules, in the manifest
     assert 0.8 < bundle.manifest["demonstrators"]["retreat_fill"] < 1.0
@@ -149,11 +150,12 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     assert list(shipped_rules) == list(yaml.safe_load((ROOT / "conf/method/ehil_fill_tilt_on.yaml").read_text())["rules"])
     # Table III of every trained network in breakdowns/offline.json, of the bundle's own in its manifest
     offline = yaml.safe_load((proj / "breakdowns/offline.json").read_text())
-    assert {"fill_mae", "hierarchy2_target_view_accuracy", "fill_dagger3_mae", "fill_dagger4_mae"} <= set(
+    assert {"fill_mae", "hierarchy2_target_view_accuracy", "fill_dagger3_mae", "fill_dagger4_mae", "fill_dagger5_mae"} <= set(
         offline["table3"]["test"])
     shipped = bundle.manifest["metrics"]["offline"]["test"]
-    assert {"hierarchy1_accuracy", "hierarchy2_accuracy", "hierarchy3_mse", "bc_mse", "fill_dagger4_mae"} <= set(shipped)
-    assert not {"fill_mae", "fill_dagger_mae", "fill_dagger3_mae", "hierarchy2_target_view_accuracy"} & set(shipped)
+    assert {"hierarchy1_accuracy", "hierarchy2_accuracy", "hierarchy3_mse", "bc_mse", "fill_dagger5_mae"} <= set(shipped)
+    assert not {"fill_mae", "fill_dagger_mae", "fill_dagger3_mae", "fill_dagger4_mae",
+                "hierarchy2_target_view_accuracy"} & set(shipped)
     assert shipped["hierarchy2_accuracy"] == offline["table3"]["test"]["hierarchy2_accuracy"]
     # the round of aggregation: ehil_fill_stop's rollouts on the smoke profile's scene 18, and the network trained on them
     rollouts = pd.read_parquet(proj / "data/fill_rollouts/index.parquet")
@@ -190,6 +192,14 @@ def test_repro_tunes_lambda_evaluates_closed_loop_and_exports_a_bundle(repro):
     doc4 = io.load(proj / "models/fill_dagger4/model.pt")[1]
     assert doc4["initialised_from"] == "fill_dagger3" and doc4["aggregated"]["rounds"] == 4
     assert doc4["aggregated"]["frames"] == len(rollouts) + len(round2) + len(round3) + len(round4)
+    # the fifth round: the shipped rules on round 4's network, in a drawn scene of the design draw (bowls, by default)
+    round5 = pd.read_parquet(proj / "data/fill_rollouts5/index.parquet")
+    records5 = pd.read_csv(proj / "data/fill_rollouts5/rollouts.csv")
+    assert set(round5.scene) == {1003} and set(records5.method) == {"ehil_fill_tilt_on_dagger4"}
+    assert not set(records5.seed) & set(design.seed) and not set(records5.seed) & set(records4.seed)
+    doc5 = io.load(proj / "models/fill_dagger5/model.pt")[1]
+    assert doc5["initialised_from"] == "fill_dagger4" and doc5["aggregated"]["rounds"] == 5
+    assert doc5["aggregated"]["frames"] == len(rollouts) + len(round2) + len(round3) + len(round4) + len(round5)
     assert read_metrics("export", proj)["matches_evaluated_bundle"] is True
 
 
@@ -278,14 +288,14 @@ def test_the_laboratory_diagnoses_the_closed_loop_with_a_ladder_on_the_same_tria
         assert (proj / "data/hierarchy_dagger/models" / kind / "model.pt").is_file()
     # one more round of the fill network on drawn design scenes: the shipped method, its network before and after
     drawn = json.loads((proj / "breakdowns/drawn_fill_round.json").read_text())
-    assert set(drawn["suites"]) == {"design draw"} and drawn["rollouts"]["round"] == 5
+    assert set(drawn["suites"]) == {"design draw"} and drawn["rollouts"]["round"] == 6
     s = drawn["suites"]["design draw"]
     assert s["ehil_fill_tilt_on"]["trials"] == s["after the drawn round"]["trials"] == s["gain"]["trials"] > 0
     rolled = pd.read_csv(proj / "data/drawn_fill_round/rollouts.csv")
     assert set(rolled.scene) == {1002} and not set(rolled.seed) & set(ablated.seed)
-    doc5 = io.load(proj / "data/drawn_fill_round/models/fill_dagger4/model.pt")[1]
-    assert doc5["initialised_from"] == "fill_dagger4" and doc5["aggregated"]["rounds"] == 5
-    assert io.load(proj / "models/fill_dagger4/model.pt")[1]["aggregated"]["rounds"] == 4  # the product's is kept
+    doc6 = io.load(proj / "data/drawn_fill_round/models/fill_dagger5/model.pt")[1]
+    assert doc6["initialised_from"] == "fill_dagger5" and doc6["aggregated"]["rounds"] == 6
+    assert io.load(proj / "models/fill_dagger5/model.pt")[1]["aggregated"]["rounds"] == 5  # the product's is kept
     ladder = yaml.safe_load((proj / "breakdowns/diagnose.json").read_text())
     rungs = ladder["rungs"]
     methods = yaml.safe_load((proj / "params.yaml").read_text())["deploy"]["methods"]
@@ -324,7 +334,7 @@ def test_repro_explains_predictions_perturbations_and_failures(repro):
     assert (proj / "data/explain/prediction/criteria_drawn.png").is_file()
     # criterion 4 reads what each method stops on: F2's N for the paper's EHIL, its fill network for the variant
     assert pred["criterion_4"]["ehil"]["reading"] == "F2 reaches N"
-    assert pred["criterion_4"]["ehil_fill_tilt_on"]["reading"].startswith("fill_dagger4 reads")
+    assert pred["criterion_4"]["ehil_fill_tilt_on"]["reading"].startswith("fill_dagger5 reads")
     assert all(c["held_out_demonstrations"] > 0 and c["tolerance_frames"] >= 0 for c in pred["criterion_4"].values())
     table = pd.read_csv(proj / "data/explain/prediction.csv", dtype={"criteria": str})
     assert set(table.columns) >= {"method", "predicted_success", "predicted_success_paper", "actual_success", "correct",
@@ -436,7 +446,7 @@ def test_each_stage_is_an_mlflow_run_with_params_metrics_artifacts_and_tags(repr
     mlflow.set_tracking_uri(env["MLFLOW_TRACKING_URI"])
     logged = {m.name: m for m in mlflow.search_logged_models(experiment_ids=[exp.experiment_id], output_format="list",
                                                              filter_string=f"source_run_id = '{export.info.run_id}'")}
-    assert {"phase", "state", "action", "bc", "fill_dagger4"} <= set(logged) and "fill" not in logged  # the bundle's
+    assert {"phase", "state", "action", "bc", "fill_dagger5"} <= set(logged) and "fill" not in logged  # the bundle's
     state = mlflow.pyfunc.load_model(logged["state"].model_uri)
     assert [i.name for i in state.metadata.signature.inputs] == ["x"]
     import numpy as np

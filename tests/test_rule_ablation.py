@@ -168,8 +168,11 @@ def test_steep_sources_are_design_scenes_that_pour_only_far_over_on_seeds_of_the
     others = plan_trials(ev, n, suites=("drawn",), methods=methods) + plan_trials(cfg.evaluate, n, methods=methods)
     others += part_full_trials(a.part_full, first, int(ev.seed), methods, n)
     assert not {t.seed for t in steep} & {t.seed for t in others} and not set(scenes) & set(first)
-    r = cfg.laboratory.drawn_fill_round.rollouts.scenes
-    assert min(scenes) >= int(r.first) + int(r.count)  # no round of aggregation pours them
+    from ehil.evaluation.aggregate import ROUNDS, round_scenes
+
+    poured = {s for spec in [cfg.train[n].rollouts.scenes for n in ROUNDS.values()]
+              + [cfg.laboratory.drawn_fill_round.rollouts.scenes] for s in round_scenes(spec, int(a.scenes), "x")}
+    assert not set(scenes) & poured  # no round of aggregation pours them, the laboratory's included
     for bad, message in (({"first": 990}, "must lie in the design draw's band 1000-1999"), ({"pours": 0}, "pours in 1-49"),
                          ({"above_rad": 1.5}, "no scene in 1260-1999 has a source")):
         with pytest.raises(ValueError, match=message):

@@ -150,6 +150,7 @@ def test_the_camera_pose_augmentation_moves_turns_and_zooms_the_picture(train_cf
     assert stages.round_augment(train_cfg, "fill_dagger3") == {**stages.fill_augment(train_cfg), **own}
     # Round 4 (drawn scenes) trains as round 3 did, as the laboratory's round that decided it.
     assert stages.round_augment(train_cfg, "fill_dagger4") == stages.round_augment(train_cfg, "fill_dagger3")
+    assert stages.round_augment(train_cfg, "fill_dagger5") == stages.round_augment(train_cfg, "fill_dagger3")  # and round 5
     for other in (stages.round_augment(train_cfg, "fill_dagger2"), stages.fill_augment(train_cfg)):
         assert not {"camera", "jpeg", "noise"} & set(other)
 

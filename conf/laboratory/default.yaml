@@ -30,19 +30,23 @@ design_screen:  # stage design_screen: candidates on both design draws, paired w
   scenes: 40  # each draw's first 40 scenes, 4 pours each, as rule_ablation's and the report's
   trials_per_scene: 4
 drawn_fill_round:  # stage drawn_fill_round: one more round of the fill network's aggregation, on drawn scenes (issue 38)
-  # It decided the product's round 4 (train.fill_dagger4) on the shipped method's second training seed
-  # (docs/fill_controller.md). Run again on round 4's network (seed 0), a fifth round on other drawn
-  # scenes did not pass its rule: 131 -> 127 of 160 design trials, -0.025 [-0.069, +0.019].
+  # It decided the product's round 4 (train.fill_dagger4) on the shipped method's second training seed, and
+  # round 5 on drawn bowls (train.fill_dagger5) on seed 0, run here on round 4's network with the product
+  # round's settings (docs/fill_controller.md, "Bowls"). A fifth round on 80 scenes of every shape from 1180
+  # had not passed its rule: 131 -> 127 of 160 design trials, -0.025 [-0.069, +0.019].
   out_dir: data/drawn_fill_round
-  network: fill_dagger4  # the shipped method's fill network: the round trains it again from its weights
+  network: fill_dagger5  # the shipped method's fill network: the round trains it again from its weights
   rollouts:  # the shipped method's pours, each view labelled by the target's true fill (a scale on a rig)
-    # Design-draw scenes no design trial (1000-1039) and no product round (round 4: 1100-1179) pours.
-    # The report draw is never poured. Milk and cylinders, where the design draw fails most, are a
-    # quarter and a third of any draw.
-    scenes: {draw: design, first: 1180, count: 80}
+    # A sixth round, not yet run: the next 80 bowls of the design draw from 1481 on, without rule_ablation's
+    # steep sources (round 5 poured the 80 before; the design trials are 1000-1039 and the steep sources).
+    scenes: [1487, 1488, 1489, 1490, 1498, 1500, 1502, 1503, 1509, 1511, 1515, 1520, 1525, 1526, 1527, 1530, 1531,
+             1532, 1536, 1540, 1542, 1545, 1552, 1553, 1559, 1561, 1565, 1567, 1568, 1572, 1577, 1579, 1580, 1596,
+             1597, 1601, 1608, 1612, 1616, 1617, 1621, 1624, 1626, 1628, 1631, 1632, 1634, 1636, 1638, 1639, 1641,
+             1642, 1644, 1650, 1651, 1661, 1665, 1666, 1676, 1677, 1681, 1684, 1693, 1694, 1696, 1700, 1704, 1706,
+             1708, 1713, 1715, 1717, 1726, 1728, 1734, 1744, 1745, 1749, 1754, 1758]
     trials_per_scene: 2
     situations: [empty, initial]  # the i-th pour of a scene: an empty target, then one not empty at the start
-    seed_offset: 900  # world seeds seed + 100 id + 900 + i: no design, report, catalogue trial's or round's
+    seed_offset: 975  # world seeds seed + 100 id + 975 + i: no design, report, catalogue trial's or round's (900 met design trials' seeds from 1490 on)
     keep_stride: 4  # as every round's
     keep_above: 0.8
   # Set before any trial ran, as every round's: two more epochs at the rounds' rate.
@@ -50,7 +54,8 @@ drawn_fill_round:  # stage drawn_fill_round: one more round of the fill network'
   lr: 1.0e-4
   # Where the two networks are compared, on the same trials: the design draw (rule_ablation's trials),
   # where the decision is made: the round is worth a product stage where its paired gain's interval
-  # there lies above zero. Only there: a round that passes is reported by the product's own
+  # there lies above zero. (Round 5 on bowls, +0.019 [-0.019, +0.062] there, where 8 of the 40 scenes are
+  # bowls, was decided on the 562 design trials of its measurement and design_screen's rule: fill_controller.md.) Only there: a round that passes is reported by the product's own
   # evaluate_online (the report draw and the paper's suites, paired with the run before), so the
   # report's trials are not run twice; `draws: [design, report]`, `suites: [success, adaptability]`
   # report them here too (about 13 minutes more on 2 cores).

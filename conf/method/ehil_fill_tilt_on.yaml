@@ -4,10 +4,11 @@
 # Where the operators slowed down (retreat_fill, overshoot) comes from the label stage, not from here.
 # Issue 38: the seven rules shipped before (ehil_fill_seven_rules.yaml) and tilt_on, which lets a cup tilt
 # on past a phase's highest demonstrated tilt: a source holding less drink than the demonstrators' pours
-# only further over (fill_controller.md, "A source that pours only further over").
+# only further over (fill_controller.md, "A source that pours only further over"). Its fill network is round 5's,
+# on drawn bowls (fill_controller.md, "Bowls"); on round 4's it is ehil_fill_tilt_on_dagger4.
 name: ehil_fill_tilt_on
 algorithm: fill_paced_ehil  # ehil.policy.methods.FillPacedEhil
-fill_network: fill_dagger4  # models/fill_dagger4: the fill network after four rounds of data aggregation, the last on drawn scenes
+fill_network: fill_dagger5  # models/fill_dagger5: the fill network after five rounds of data aggregation, the last two on drawn scenes
 rules:
   reckoned_stop: {frames: 25, band: [0.3, 0.9]}  # above 0.9 read, stop by the fill reckoned at the band's rate
   # Stop when what is still to come at that rate reaches the demonstrators' final fill. 0.4 s, not the

@@ -37,6 +37,7 @@ train:
     fill_dagger2: 1
     fill_dagger3: 1
     fill_dagger4: 1
+    fill_dagger5: 1
   fill_dagger:
     rollouts:
       scenes: [18]
@@ -53,6 +54,10 @@ train:
   fill_dagger4:
     rollouts:
       scenes: {draw: design, first: 1001, count: 1}  # the smoke design trials pour scene 1000
+      trials_per_scene: 1
+  fill_dagger5:
+    rollouts:
+      scenes: [1003]  # the next scene: round 4 pours 1001, the laboratory's round 1002
       trials_per_scene: 1
 deploy:
   tune:
@@ -110,7 +115,7 @@ laboratory:
       trials_per_scene: 1
     epochs: {phase: 1, state: 1}
   drawn_fill_round:
-    rollouts: {scenes: {draw: design, first: 1002, count: 1}, trials_per_scene: 1}
+    rollouts: {scenes: [1002], trials_per_scene: 1}
     epochs: 1
     draws: [design]
     suites: []

@@ -29,7 +29,8 @@ epochs:
   fill_dagger: 2  # the fill network again after a round of aggregation (method ehil_fill_dagger), from fill's weights
   fill_dagger2: 2  # and after a second round (method ehil_fill_reckon_dagger2), from fill_dagger's, as many as round 1
   fill_dagger3: 2  # and after a third (method ehil_fill_lead_dagger3), from fill_dagger2's, as many again
-  fill_dagger4: 2  # and after a fourth, on drawn scenes (the shipped method), from fill_dagger3's, as many again
+  fill_dagger4: 2  # and after a fourth, on drawn scenes, from fill_dagger3's, as many again
+  fill_dagger5: 2  # and after a fifth, on drawn bowls (the shipped method), from fill_dagger4's, as many again
 bc_horizon_s: 0.4  # BC's target: the tilt this far ahead (the tilt now is visible; the next pose is the action)
 action_phases: [1, 2]  # F3 acts in pouring and slowing down (Algorithm 2); approach/leave use fixed velocities
 fill:  # stage train_fill: the fill network of method ehil_fill_stop (V / V_all from the target's view)
@@ -122,3 +123,35 @@ fill_dagger4:  # stages aggregate_fill4 and train_fill_dagger4: a fourth round, 
     keep_above: 0.8
     situations: [empty, initial]  # an empty target, then one not empty at the start
   augment: ${train.fill_dagger3.augment}  # round 3's camera pose, JPEG and noise, as the laboratory's round trained
+fill_dagger5:  # stages aggregate_fill5 and train_fill_dagger5: a fifth round, on drawn bowls (issue 38; the shipped method's)
+  # On design trials the shipped rules on round 4's network poured bowls least (140/230, cones 168/199,
+  # cylinders 111/133), the reading 0.03 of the capacity above the truth on average; a bowl's last tenth is
+  # 1-3 pixels high at 320x240. The laboratory's drawn_fill_round ran this round first, with these settings
+  # (docs/fill_controller.md, "Bowls"): on the 562 design trials +0.060 [+0.034, +0.087], on the draw within
+  # Tables I and II -0.013 [-0.044, +0.019]; it passes design_screen's rule.
+  init_from: fill_dagger4  # it starts as round 4's network ...
+  lr: 1.0e-4  # ... at the earlier rounds' rate, on the demonstrations and every round's frames
+  earlier_rollouts:
+    - ${train.fill_dagger.rollouts.out_dir}
+    - ${train.fill_dagger2.rollouts.out_dir}
+    - ${train.fill_dagger3.rollouts.out_dir}
+    - ${train.fill_dagger4.rollouts.out_dir}
+  rollouts:  # stage aggregate_fill5: the shipped rules on round 4's network, in drawn bowls
+    out_dir: data/fill_rollouts5
+    method: ehil_fill_tilt_on_dagger4
+    # The design draw's first 80 bowls that no design trial pours: 1040-1099, then from 1260 on without
+    # rule_ablation's steep sources (the design trials are 1000-1039 and those; round 4 poured 1100-1179,
+    # and the design measurement above scenes 1180-1259). The report draw is never poured.
+    scenes: [1040, 1044, 1046, 1047, 1051, 1053, 1054, 1060, 1067, 1068, 1070, 1079, 1084, 1088, 1089, 1090, 1095,
+             1097, 1099, 1269, 1270, 1274, 1279, 1281, 1284, 1291, 1294, 1297, 1299, 1307, 1312, 1314, 1318, 1322,
+             1323, 1326, 1330, 1332, 1334, 1336, 1340, 1347, 1351, 1362, 1364, 1365, 1373, 1374, 1375, 1376, 1381,
+             1383, 1389, 1393, 1394, 1395, 1400, 1402, 1405, 1408, 1413, 1416, 1421, 1425, 1430, 1431, 1435, 1437,
+             1441, 1448, 1449, 1452, 1456, 1463, 1464, 1465, 1466, 1469, 1470, 1480]
+    trials_per_scene: 2
+    # World seeds seed + 100 scene + 900 + i: no suite's or design trial's. Scene 1099's two are round 4's
+    # scene 1100's (another scene with the same nuisances: lighting, noise, camera jitter), as the laboratory measured it.
+    seed_offset: 900
+    keep_stride: 4
+    keep_above: 0.8
+    situations: [empty, initial]  # an empty target, then one not empty at the start
+  augment: ${train.fill_dagger3.augment}  # round 3's camera pose, JPEG and noise, as rounds 3 and 4 trained

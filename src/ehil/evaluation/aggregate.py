@@ -38,7 +38,7 @@ SUITE = "aggregate"
 # The rounds of aggregation: stage -> the fill network it aggregates for, whose config node
 # train.<network> says the rollouts (and, from the second round on, the earlier rounds' folders).
 ROUNDS = {"aggregate_fill": "fill_dagger", "aggregate_fill2": "fill_dagger2", "aggregate_fill3": "fill_dagger3",
-          "aggregate_fill4": "fill_dagger4"}
+          "aggregate_fill4": "fill_dagger4", "aggregate_fill5": "fill_dagger5"}
 
 
 # What a rollout pours into (``train.<network>.rollouts.situations``): an empty target, as the

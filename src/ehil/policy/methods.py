@@ -437,6 +437,9 @@ FILL_NETWORKS = {
     "fill_dagger4": ("train_state_target", "train_fill", "aggregate_fill", "train_fill_dagger", "aggregate_fill2",
                      "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3", "aggregate_fill4",
                      "train_fill_dagger4"),
+    "fill_dagger5": ("train_state_target", "train_fill", "aggregate_fill", "train_fill_dagger", "aggregate_fill2",
+                     "train_fill_dagger2", "aggregate_fill3", "train_fill_dagger3", "aggregate_fill4",
+                     "train_fill_dagger4", "aggregate_fill5", "train_fill_dagger5"),
 }
 
 ALGORITHM = "fill_paced_ehil"  # a method config's ``algorithm`` that builds a FillPacedEhil

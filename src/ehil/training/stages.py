@@ -83,12 +83,13 @@ def run_key(cfg, stage: str, data_hash: str) -> str:
 
 # The trainings that read the target's view.
 VIEW_STAGES = ("train_state_target", "train_fill", "train_fill_dagger", "train_fill_dagger2", "train_fill_dagger3",
-               "train_fill_dagger4")
+               "train_fill_dagger4", "train_fill_dagger5")
 # train.<key> -> the trainings that read it (the fill network's round of aggregation starts from it)
 OWN_SETTINGS = {"fill": ("train_fill", "train_fill_dagger", "train_fill_dagger2", "train_fill_dagger3",
-                         "train_fill_dagger4"),
+                         "train_fill_dagger4", "train_fill_dagger5"),
                 "fill_dagger": ("train_fill_dagger",), "fill_dagger2": ("train_fill_dagger2",),
-                "fill_dagger3": ("train_fill_dagger3",), "fill_dagger4": ("train_fill_dagger4",)}
+                "fill_dagger3": ("train_fill_dagger3",), "fill_dagger4": ("train_fill_dagger4",),
+                "fill_dagger5": ("train_fill_dagger5",)}
 
 
 # The laboratory's trainings -> their settings' block under ``laboratory`` (in their checkpoints' keys)
@@ -395,6 +396,17 @@ def train_fill_dagger4(cfg, data_hash: str = "", run_id: str | None = None, fast
 
 
 @seeded
+def train_fill_dagger5(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run: bool = False):
+    """The fill network after a fifth round (the shipped method's, issue 38): round 4's network
+    trained on the demonstrations' frames and on all five rounds' frames, the fifth round's being
+    the states the shipped rules visited on round 4's network in drawn bowls of the design draw
+    (stage aggregate_fill5). On the design trials round 4's network read bowls 0.03 of the capacity
+    above the truth on average, and the shipped method poured them least. It trains with round 3's
+    augmentation (``train.fill_dagger5.augment``)."""
+    return _train_fill_round(cfg, "fill_dagger5", data_hash, run_id, fast_dev_run)
+
+
+@seeded
 def train_hierarchy_dagger(cfg, kind: str, init_dir, out_dir, folders, epochs: int, lr: float, data_hash: str = "",
                            run_id: str | None = None, fast_dev_run: bool = False):
     """F1 (``kind`` phase) or F2 (state) after a round of data aggregation of the robot's own frames
@@ -498,5 +510,5 @@ def train_act(cfg, data_hash: str = "", run_id: str | None = None, fast_dev_run:
 STAGES = {"train_phase": train_phase, "train_state": train_state, "train_action": train_action, "train_bc": train_bc,
           "train_state_target": train_state_target, "train_fill": train_fill, "train_fill_dagger": train_fill_dagger,
           "train_fill_dagger2": train_fill_dagger2, "train_fill_dagger3": train_fill_dagger3,
-          "train_fill_dagger4": train_fill_dagger4, "train_act": train_act,
+          "train_fill_dagger4": train_fill_dagger4, "train_fill_dagger5": train_fill_dagger5, "train_act": train_act,
           "train_bc_long_horizon": train_bc_long_horizon}

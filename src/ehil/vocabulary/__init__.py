@@ -36,10 +36,11 @@ PIXEL_MEAN, PIXEL_STD = 0.5, 0.25
 # network after a round of data aggregation (method ehil_fill_dagger), fill_dagger2 after a second
 # round on ehil_fill_reckon's visits (method ehil_fill_reckon_dagger2), fill_dagger3 after a third on
 # ehil_fill_lead's, in Table IV's situations too (method ehil_fill_lead_dagger3), fill_dagger4 after a
-# fourth on the shipped rules' visits in drawn scenes (method ehil_fill_ends_pour). The laboratory's: act,
+# fourth on the shipped rules' visits in drawn scenes (method ehil_fill_ends_pour), fill_dagger5 after a
+# fifth in drawn bowls (the shipped method, ehil_fill_tilt_on). The laboratory's: act,
 # the ACT-style baseline (a chunk of tilts per frame), and bc_long_horizon, BC on the tilt further ahead.
 NETWORKS = ("phase", "state", "action", "bc", "state_target", "fill", "fill_dagger", "fill_dagger2", "fill_dagger3",
-            "fill_dagger4", "act", "bc_long_horizon")
+            "fill_dagger4", "fill_dagger5", "act", "bc_long_horizon")
 
 
 def crop_view(image, box):
